@@ -1,0 +1,111 @@
+"""The paper's constant, dimensional stability-axis derivatives (Eqs. (1)-(5)).
+
+Pure data: no JSBSim import here (extraction lives in :mod:`aircraft.extraction`).
+All derivatives are per unit of the stability-axis state, with q-bar, S, b, c-bar,
+the mass, U-bar and the inertias folded in. Roll and yaw derivatives are *primed*
+(they include the I_xz coupling: L' = c3 L + c4 N, N' = c4 L + c9 N, Stevens &
+Lewis). States: P, Q, R (rad/s), alpha, beta (rad, alpha = atan(W/U),
+beta = atan(V/U)); surfaces (rad).
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import asdict, dataclass, field, fields, replace
+
+#: field name -> unit, for docs, tables and the report
+UNITS = {
+    "u_bar_fps": "ft/s", "g_ft_s2": "ft/s^2",
+    "c_y_beta": "1/s", "c_y_p": "-", "c_y_r": "-", "c_y_dr": "1/s/rad",
+    "c_z_alpha": "1/s", "c_z_q": "-", "c_z_alphadot": "-", "c_z_de": "1/s/rad",
+    "c_t": "1/s", "alpha0l_stab_rad": "rad", "alpha0l_body_rad": "rad",
+    "c_l_beta": "1/s^2", "c_l_p": "1/s", "c_l_r": "1/s", "c_l_da": "1/s^2/rad", "c_l_dr": "1/s^2/rad",
+    "c_m_0": "1/s^2", "c_m_alpha": "1/s^2", "c_m_alphadot": "1/s", "c_m_q": "1/s", "c_m_de": "1/s^2/rad",
+    "c_m_t": "1/s^2",
+    "c_n_beta": "1/s^2", "c_n_p": "1/s", "c_n_r": "1/s", "c_n_da": "1/s^2/rad", "c_n_dr": "1/s^2/rad",
+    "c_l_pq": "-", "c_l_qr": "-", "c_m_pr": "-", "c_m_p2": "-", "c_n_pq": "-",
+}
+
+
+@dataclass(frozen=True)
+class Provenance:
+    """Where a derivative set came from."""
+
+    flight_condition: dict
+    jsbsim_version: str
+    rudder_area_fraction: float = 1.0
+    aileron_effectiveness: float = 1.0
+    trim_alpha_body_rad: float = 0.0
+    steps: dict = field(default_factory=dict)
+    method: str = "central differences of JSBSim aero forces/moments at the trim point"
+
+
+@dataclass(frozen=True)
+class DerivativeSet:
+    """Paper symbols, Eqs. (1)-(5). Units in :data:`UNITS`.
+
+    Z equation: d(W/U)/dt = (1+c_z_q) Q - (V/U) P + g/U cos(phi) cos(theta)
+        + c_t sin(alpha0l_stab - alpha0l_body) - c_z_alpha alpha0l_stab + c_z_alpha alpha
+        + c_z_alphadot alpha_dot + c_z_de de.
+    Pitch: dQ/dt = c_m_pr P R + c_m_p2 (R^2 - P^2) + c_m_0 + c_m_alpha alpha
+        + c_m_alphadot alpha_dot + c_m_q Q + c_m_de de - c_m_t.
+    The JSBSim F-16 has no alpha-dot terms, so c_z_alphadot = c_m_alphadot = 0.
+    """
+
+    u_bar_fps: float
+    g_ft_s2: float
+    c_y_beta: float
+    c_y_p: float
+    c_y_r: float
+    c_y_dr: float
+    c_z_alpha: float
+    c_z_q: float
+    c_z_alphadot: float
+    c_z_de: float
+    c_t: float
+    alpha0l_stab_rad: float
+    alpha0l_body_rad: float
+    c_l_beta: float
+    c_l_p: float
+    c_l_r: float
+    c_l_da: float
+    c_l_dr: float
+    c_m_0: float
+    c_m_alpha: float
+    c_m_alphadot: float
+    c_m_q: float
+    c_m_de: float
+    c_m_t: float
+    c_n_beta: float
+    c_n_p: float
+    c_n_r: float
+    c_n_da: float
+    c_n_dr: float
+    c_l_pq: float
+    c_l_qr: float
+    c_m_pr: float
+    c_m_p2: float
+    c_n_pq: float
+    provenance: Provenance
+
+    @property
+    def z_intercept_1_s(self) -> float:
+        """Constant of the Z equation (1/s): c_t sin(a0s - a0b) - c_z_alpha a0s."""
+        import math
+        return self.c_t * math.sin(self.alpha0l_stab_rad - self.alpha0l_body_rad) - self.c_z_alpha * self.alpha0l_stab_rad
+
+    def coefficients(self) -> dict[str, float]:
+        """Every numeric field (name -> value)."""
+        return {f.name: getattr(self, f.name) for f in fields(self) if f.name != "provenance"}
+
+    def to_json(self) -> str:
+        return json.dumps({"derivatives": self.coefficients(), "units": UNITS,
+                           "provenance": asdict(self.provenance)}, indent=2, sort_keys=True)
+
+    @classmethod
+    def from_json(cls, text: str) -> "DerivativeSet":
+        data = json.loads(text)
+        return cls(**data["derivatives"], provenance=Provenance(**data["provenance"]))
+
+    def with_values(self, **changes) -> "DerivativeSet":
+        return replace(self, **changes)

@@ -1,0 +1,144 @@
+"""Thin access to a JSBSim FDM of the direct-surface F-16 variant.
+
+Everything that names a JSBSim property lives here or in :mod:`aircraft.f16_variant`.
+Units are JSBSim's: ft, ft/s, rad, rad/s, lbf, lbf ft, slug ft^2.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import jsbsim
+import numpy as np
+
+from aircraft import f16_variant
+
+SURFACE_PROPERTIES = ("fcs/elevator-pos-rad", "fcs/aileron-pos-rad", "fcs/rudder-pos-rad")
+THROTTLE_PROPERTY = "fcs/throttle-cmd-norm"
+
+
+@dataclass(frozen=True)
+class BodyState:
+    """Rigid-body state in JSBSim's body axes (air-relative, no wind).
+
+    u/v/w_fps: body velocity (ft/s); p/q/r_rad_s: body rates (rad/s);
+    phi/theta/psi_rad: 3-2-1 Euler angles of the body frame (rad); altitude_ft: h above MSL.
+    """
+
+    u_fps: float
+    v_fps: float
+    w_fps: float
+    p_rad_s: float
+    q_rad_s: float
+    r_rad_s: float
+    phi_rad: float
+    theta_rad: float
+    psi_rad: float
+    altitude_ft: float
+
+
+def new_fdm(dt_s: float = 1.0 / 400.0) -> jsbsim.FGFDMExec:
+    """A fresh FGFDMExec with the variant loaded, gear up, engine running, quiet."""
+    jsbsim.FGJSBBase().debug_lvl = 0
+    fdm = jsbsim.FGFDMExec(str(jsbsim.get_default_root_dir()))
+    fdm.set_debug_level(0)
+    fdm.set_aircraft_path(str(f16_variant.variant_root()))
+    if not fdm.load_model(f16_variant.MODEL_NAME):
+        raise RuntimeError("JSBSim could not load the vvroll F-16 variant")
+    fdm.set_dt(dt_s)
+    fdm["gear/gear-cmd-norm"] = 0.0
+    fdm["gear/gear-pos-norm"] = 0.0
+    fdm["propulsion/set-running"] = -1
+    return fdm
+
+
+def set_state(fdm: jsbsim.FGFDMExec, s: BodyState, surfaces_rad, throttle_cmd_norm: float) -> None:
+    """Initialise the FDM at ``s`` (angles first, then body velocities) and evaluate once."""
+    fdm["ic/h-sl-ft"] = s.altitude_ft
+    fdm["ic/phi-rad"] = s.phi_rad
+    fdm["ic/theta-rad"] = s.theta_rad
+    fdm["ic/psi-true-rad"] = s.psi_rad
+    fdm["ic/u-fps"] = s.u_fps
+    fdm["ic/v-fps"] = s.v_fps
+    fdm["ic/w-fps"] = s.w_fps
+    fdm["ic/p-rad_sec"] = s.p_rad_s
+    fdm["ic/q-rad_sec"] = s.q_rad_s
+    fdm["ic/r-rad_sec"] = s.r_rad_s
+    set_surfaces(fdm, surfaces_rad)
+    fdm[THROTTLE_PROPERTY] = throttle_cmd_norm
+    fdm["gear/gear-pos-norm"] = 0.0
+    fdm.run_ic()
+
+
+def set_surfaces(fdm: jsbsim.FGFDMExec, surfaces_rad) -> None:
+    for prop, value in zip(SURFACE_PROPERTIES, surfaces_rad):
+        fdm[prop] = float(value)
+
+
+def body_state(fdm: jsbsim.FGFDMExec) -> BodyState:
+    return BodyState(
+        u_fps=fdm["velocities/u-aero-fps"], v_fps=fdm["velocities/v-aero-fps"], w_fps=fdm["velocities/w-aero-fps"],
+        p_rad_s=fdm["velocities/p-rad_sec"], q_rad_s=fdm["velocities/q-rad_sec"], r_rad_s=fdm["velocities/r-rad_sec"],
+        phi_rad=fdm["attitude/phi-rad"], theta_rad=fdm["attitude/theta-rad"], psi_rad=fdm["attitude/psi-rad"],
+        altitude_ft=fdm["position/h-sl-ft"],
+    )
+
+
+def body_accelerations(fdm: jsbsim.FGFDMExec) -> np.ndarray:
+    """[udot, vdot, wdot] (ft/s^2) and [pdot, qdot, rdot] (rad/s^2), body axes."""
+    return np.array([
+        fdm["accelerations/udot-ft_sec2"], fdm["accelerations/vdot-ft_sec2"], fdm["accelerations/wdot-ft_sec2"],
+        fdm["accelerations/pdot-rad_sec2"], fdm["accelerations/qdot-rad_sec2"], fdm["accelerations/rdot-rad_sec2"],
+    ])
+
+
+def aero_forces_moments(fdm: jsbsim.FGFDMExec) -> np.ndarray:
+    """Aerodynamic body-axis forces (lbf) and moments about the CG (lbf ft)."""
+    return np.array([
+        fdm["forces/fbx-aero-lbs"], fdm["forces/fby-aero-lbs"], fdm["forces/fbz-aero-lbs"],
+        fdm["moments/l-aero-lbsft"], fdm["moments/m-aero-lbsft"], fdm["moments/n-aero-lbsft"],
+    ])
+
+
+def prop_forces_moments(fdm: jsbsim.FGFDMExec) -> np.ndarray:
+    """Propulsion body-axis forces (lbf) and moments about the CG (lbf ft)."""
+    return np.array([
+        fdm["forces/fbx-prop-lbs"], fdm["forces/fby-prop-lbs"], fdm["forces/fbz-prop-lbs"],
+        fdm["moments/l-prop-lbsft"], fdm["moments/m-prop-lbsft"], fdm["moments/n-prop-lbsft"],
+    ])
+
+
+def inertia_tensor_slugft2(fdm: jsbsim.FGFDMExec) -> np.ndarray:
+    """The body inertia tensor J (slug ft^2) as JSBSim uses it in J w_dot = M - w x J w."""
+    ixx, iyy, izz = fdm["inertia/ixx-slugs_ft2"], fdm["inertia/iyy-slugs_ft2"], fdm["inertia/izz-slugs_ft2"]
+    ixy, ixz, iyz = fdm["inertia/ixy-slugs_ft2"], fdm["inertia/ixz-slugs_ft2"], fdm["inertia/iyz-slugs_ft2"]
+    return np.array([[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]])
+
+
+def mass_slug(fdm: jsbsim.FGFDMExec) -> float:
+    return fdm["inertia/mass-slugs"]
+
+
+def gravity_ft_s2(fdm: jsbsim.FGFDMExec) -> float:
+    return fdm["accelerations/gravity-ft_sec2"]
+
+
+def speed_of_sound_fps(fdm: jsbsim.FGFDMExec, altitude_ft: float) -> float:
+    fdm["ic/h-sl-ft"] = altitude_ft
+    fdm["ic/mach"] = 0.5
+    fdm.run_ic()
+    return fdm["velocities/vt-fps"] / fdm["velocities/mach"]
+
+
+def jsbsim_version() -> str:
+    return getattr(jsbsim, "__version__", "unknown")
+
+
+def engine_steady_state(fdm: jsbsim.FGFDMExec) -> None:
+    """Spool the engine to steady state at the current throttle (FGPropulsion::GetSteadyState)."""
+    fdm.get_propulsion().get_steady_state()
+
+
+def finite(values) -> bool:
+    return all(math.isfinite(v) for v in values)

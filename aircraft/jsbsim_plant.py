@@ -1,0 +1,97 @@
+"""The full JSBSim F-16 as a plant: direct surfaces through first-order actuators.
+
+JSBSim integrates at ``dt_s`` (1/400 s by default, finer than the 1/200 s the
+brief asks for); the actuator model (:mod:`aircraft.actuators`) advances with it
+and writes the surface properties the aerodynamics read before each JSBSim step.
+Throttle is held at its trim value. Outputs are converted to the stability frame
+fixed at the trim (:mod:`aircraft.frames`).
+"""
+
+from __future__ import annotations
+
+import math
+
+from aircraft import damage, frames, jsbsim_fdm
+from aircraft.actuators import Actuators, ActuatorSettings
+from aircraft.condition import PlantDivergence, PlantState, SurfaceCommand
+from aircraft.trim import Trim
+
+# Domain of the F-16 aero tables (NASA TP-1538 data as carried by JSBSim).
+ALPHA_BODY_RANGE_RAD = (math.radians(-10.0), math.radians(45.0))
+BETA_MAX_RAD = math.radians(30.0)
+
+
+class JSBSimPlant:
+    """Plant interface: reset(trim) -> state, step(cmd, duration_s) -> state,
+    state(), apply_failure(surface, fraction), clear_failures()."""
+
+    name = "jsbsim"
+
+    def __init__(self, actuators: ActuatorSettings | None = None, dt_s: float = 1.0 / 400.0):
+        self.dt_s = dt_s
+        self.actuator_settings = actuators or ActuatorSettings()
+        self.fdm = jsbsim_fdm.new_fdm(dt_s)
+        self.actuators = Actuators(self.actuator_settings)
+        self.trim: Trim | None = None
+        self.t_s = 0.0
+
+    def reset(self, trim: Trim) -> PlantState:
+        self.trim = trim
+        self.clear_failures()
+        jsbsim_fdm.set_state(self.fdm, trim.body, trim.surfaces_rad, trim.throttle_cmd_norm)
+        jsbsim_fdm.engine_steady_state(self.fdm)
+        self.fdm.set_dt(self.dt_s)
+        self.actuators.reset(trim.surfaces_rad)
+        self.t_s = 0.0
+        return self.state()
+
+    def apply_failure(self, surface: str, fraction: float) -> None:
+        """Set the remaining fraction of a surface (rudder area, aileron effectiveness)."""
+        damage.validate_fraction(surface, fraction)
+        self.fdm[damage.property_for(surface)] = fraction
+
+    def clear_failures(self) -> None:
+        for surface in damage.SURFACES:
+            self.fdm[damage.property_for(surface)] = 1.0
+
+    def step(self, command: SurfaceCommand, duration_s: float) -> PlantState:
+        """Hold ``command`` (rad) for ``duration_s`` and return the state at the end."""
+        self.actuators.set_command(command.as_tuple())
+        n = max(1, int(round(duration_s / self.dt_s)))
+        for _ in range(n):
+            jsbsim_fdm.set_surfaces(self.fdm, self.actuators.step(self.dt_s))
+            self.fdm.run()
+            self.t_s += self.dt_s
+        self._check()
+        return self.state()
+
+    def _check(self) -> None:
+        f = self.fdm
+        alpha_b, beta, h = f["aero/alpha-rad"], f["aero/beta-rad"], f["position/h-sl-ft"]
+        if not jsbsim_fdm.finite((alpha_b, beta, h, f["velocities/p-rad_sec"], f["velocities/r-rad_sec"])):
+            raise PlantDivergence(self.t_s, "JSBSim state is not finite")
+        lo, hi = ALPHA_BODY_RANGE_RAD
+        if not lo <= alpha_b <= hi:
+            raise PlantDivergence(self.t_s, f"body alpha {math.degrees(alpha_b):.1f} deg left the aero tables "
+                                            f"[{math.degrees(lo):.0f}, {math.degrees(hi):.0f}] deg")
+        if abs(beta) > BETA_MAX_RAD:
+            raise PlantDivergence(self.t_s, f"sideslip {math.degrees(beta):.1f} deg beyond +/-30 deg")
+        if h < 100.0:
+            raise PlantDivergence(self.t_s, f"altitude {h:.0f} ft: hit the ground")
+
+    def state(self) -> PlantState:
+        f, a_ref = self.fdm, self.trim.alpha_body_rad
+        b = jsbsim_fdm.body_state(f)
+        p, q, r = frames.rates_body_to_stab(b.p_rad_s, b.q_rad_s, b.r_rad_s, a_ref)
+        alpha_s, beta = frames.aero_angles_stab(b.u_fps, b.v_fps, b.w_fps, a_ref)
+        phi_s, theta_s, _ = frames.euler_body_to_stab(b.phi_rad, b.theta_rad, b.psi_rad, a_ref)
+        de, da, dr = self.actuators.position
+        rde, rda, rdr = self.actuators.rate_rad_s()
+        return PlantState(
+            t_s=self.t_s, p_stab_rad_s=p, q_stab_rad_s=q, r_stab_rad_s=r,
+            alpha_stab_rad=alpha_s, beta_rad=beta, theta_stab_rad=theta_s, phi_stab_rad=phi_s,
+            elevator_rad=de, aileron_rad=da, rudder_rad=dr,
+            elevator_rate_rad_s=rde, aileron_rate_rad_s=rda, rudder_rate_rad_s=rdr,
+            alpha_body_rad=f["aero/alpha-rad"], mach=f["velocities/mach"], altitude_ft=b.altitude_ft,
+            nz_g=f["accelerations/Nz"], surfaces_saturated=self.actuators.saturation_events,
+        )

@@ -1,0 +1,141 @@
+"""Trim of a steady level turn on the JSBSim F-16 variant (our own solver).
+
+Unknowns: body angle of attack alpha_t, sideslip beta, elevator, aileron, rudder
+(rad) and throttle command (0..1, x2 inside the model, >1 = afterburner).
+Kinematics imposed: velocity-vector bank phi_s from the flight condition; level
+flight (theta_s = atan(tan(beta) sin(phi_s)) so that the velocity is horizontal);
+turn rate omega = g tan(phi_s) / V about the local vertical; body rates = C_bn [0, 0, omega].
+Equations: the six body accelerations u_dot, v_dot, w_dot (scaled by 1/g), p_dot,
+q_dot, r_dot (rad/s^2) vanish. Solved by scipy.optimize.least_squares.
+JSBSim's FGTrim is left as an independent cross-check (notes: it fails at +72 deg).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass
+
+import numpy as np
+from scipy.optimize import least_squares
+
+from aircraft import frames, jsbsim_fdm
+from aircraft.actuators import ActuatorSettings
+from aircraft.condition import FlightCondition
+
+RESIDUAL_TOL = 1e-6  # max |residual| accepted: g's for forces, rad/s^2 for moments
+
+
+class TrimError(RuntimeError):
+    """The condition could not be trimmed; carries the best residual reached."""
+
+    def __init__(self, condition: FlightCondition, residual: float, detail: str):
+        super().__init__(f"cannot trim {condition.describe()}: {detail} "
+                         f"(best max residual {residual:.3g}, tolerance {RESIDUAL_TOL:g})")
+        self.condition = condition
+        self.residual = residual
+
+
+@dataclass(frozen=True)
+class Trim:
+    """A trimmed steady level turn. Angles rad, rates rad/s, speed ft/s.
+
+    alpha_body_rad is also the reference angle of the stability frame used for the
+    whole maneuver (alpha_stab = 0 at trim).
+    """
+
+    condition: FlightCondition
+    alpha_body_rad: float
+    beta_rad: float
+    elevator_rad: float
+    aileron_rad: float
+    rudder_rad: float
+    throttle_cmd_norm: float
+    vt_fps: float
+    turn_rate_rad_s: float
+    phi_stab_rad: float
+    theta_stab_rad: float
+    body: jsbsim_fdm.BodyState
+    nz_g: float
+    qbar_psf: float
+    mass_slug: float
+    residuals: tuple[float, float, float, float, float, float]  # udot/g, vdot/g, wdot/g [-], pdot, qdot, rdot [rad/s^2]
+
+    @property
+    def surfaces_rad(self) -> tuple[float, float, float]:
+        return (self.elevator_rad, self.aileron_rad, self.rudder_rad)
+
+    @property
+    def rates_stab_rad_s(self) -> tuple[float, float, float]:
+        return frames.rates_body_to_stab(self.body.p_rad_s, self.body.q_rad_s, self.body.r_rad_s,
+                                         self.alpha_body_rad)
+
+    def to_dict(self) -> dict:
+        d = asdict(self)
+        d["condition"] = self.condition.to_dict()
+        p, q, r = self.rates_stab_rad_s
+        d["rates_stab_rad_s"] = {"p": p, "q": q, "r": r}
+        return d
+
+
+def turn_body_state(condition: FlightCondition, alpha_body_rad: float, beta_rad: float,
+                    vt_fps: float, g_ft_s2: float) -> tuple[jsbsim_fdm.BodyState, float, float, float]:
+    """Body state of a level turn at (alpha_t, beta). Returns (state, omega, phi_s, theta_s)."""
+    phi_s = condition.bank_rad
+    theta_s = math.atan(math.tan(beta_rad) * math.sin(phi_s))
+    phi_b, theta_b, psi_b = frames.euler_stab_to_body(phi_s, theta_s, 0.0, alpha_body_rad)
+    u_s = vt_fps / math.sqrt(1.0 + math.tan(beta_rad) ** 2)
+    v_body = frames.body_to_stab_matrix(alpha_body_rad).T @ np.array([u_s, u_s * math.tan(beta_rad), 0.0])
+    omega = g_ft_s2 * math.tan(phi_s) / vt_fps
+    pqr = frames.dcm_ned_to_body(phi_b, theta_b, psi_b) @ np.array([0.0, 0.0, omega])
+    state = jsbsim_fdm.BodyState(
+        u_fps=v_body[0], v_fps=v_body[1], w_fps=v_body[2],
+        p_rad_s=pqr[0], q_rad_s=pqr[1], r_rad_s=pqr[2],
+        phi_rad=phi_b, theta_rad=theta_b, psi_rad=psi_b, altitude_ft=condition.altitude_ft)
+    return state, omega, phi_s, theta_s
+
+
+def trim_level_turn(condition: FlightCondition, actuators: ActuatorSettings | None = None,
+                    fdm=None) -> Trim:
+    """Trim ``condition`` on the JSBSim variant; raise TrimError if it cannot be held."""
+    actuators = actuators or ActuatorSettings()
+    fdm = fdm or jsbsim_fdm.new_fdm()
+    a_fps = jsbsim_fdm.speed_of_sound_fps(fdm, condition.altitude_ft)
+    vt = condition.mach * a_fps
+    g = jsbsim_fdm.gravity_ft_s2(fdm)
+
+    def evaluate(x):
+        alpha, beta, de, da, dr, thr = x
+        state, *_ = turn_body_state(condition, alpha, beta, vt, g)
+        jsbsim_fdm.set_state(fdm, state, (de, da, dr), thr)
+        jsbsim_fdm.engine_steady_state(fdm)
+        acc = jsbsim_fdm.body_accelerations(fdm)
+        acc[:3] /= g
+        return acc
+
+    lim = np.array(actuators.limits_rad)
+    lower = [math.radians(-5.0), math.radians(-15.0), -lim[0], -lim[1], -lim[2], 0.0]
+    upper = [math.radians(30.0), math.radians(15.0), lim[0], lim[1], lim[2], 1.0]
+    x0 = np.array([math.radians(2.0 + 1.5 * condition.nominal_load_factor_g), 0.0, -0.02, 0.0, 0.0, 0.4])
+    try:
+        sol = least_squares(evaluate, x0, bounds=(lower, upper), x_scale=[0.05, 0.05, 0.05, 0.05, 0.05, 0.2],
+                            xtol=1e-14, ftol=1e-14, gtol=1e-14, max_nfev=400)
+    except (ValueError, RuntimeError) as exc:  # NaN from outside the aero tables
+        raise TrimError(condition, float("nan"), f"solver failed: {exc}") from None
+    res = evaluate(sol.x)
+    worst = float(np.max(np.abs(res)))
+    if not np.all(np.isfinite(res)) or worst > RESIDUAL_TOL:
+        at_bound = [n for n, v, lo, hi in zip(("alpha", "beta", "elevator", "aileron", "rudder", "throttle"),
+                                              sol.x, lower, upper) if v <= lo + 1e-9 or v >= hi - 1e-9]
+        detail = "no steady turn found" + (f"; at its limit: {', '.join(at_bound)}" if at_bound else "")
+        raise TrimError(condition, worst, detail)
+    alpha, beta, de, da, dr, thr = (float(v) for v in sol.x)
+    state, omega, phi_s, theta_s = turn_body_state(condition, alpha, beta, vt, g)
+    jsbsim_fdm.set_state(fdm, state, (de, da, dr), thr)
+    jsbsim_fdm.engine_steady_state(fdm)
+    return Trim(
+        condition=condition, alpha_body_rad=alpha, beta_rad=beta, elevator_rad=de, aileron_rad=da,
+        rudder_rad=dr, throttle_cmd_norm=thr, vt_fps=vt, turn_rate_rad_s=omega,
+        phi_stab_rad=phi_s, theta_stab_rad=theta_s, body=state, nz_g=fdm["accelerations/Nz"],
+        qbar_psf=fdm["aero/qbar-psf"], mass_slug=jsbsim_fdm.mass_slug(fdm),
+        residuals=tuple(float(v) for v in res),
+    )

@@ -1,0 +1,116 @@
+"""The paper's 7-state nonlinear model (Eqs. (1)-(7)) as a plant.
+
+Same actuator model and interface as :class:`aircraft.jsbsim_plant.JSBSimPlant`.
+Integrated with classical RK4 at ``dt_s`` (1/400 s); within a sub-step the
+surface deflection follows the exact first-order response to the held command.
+A failure switches the derivative set at the instant it is applied, to the set
+extracted from the damaged JSBSim aircraft (:func:`aircraft.extraction.extract`).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Callable
+
+import numpy as np
+
+from aircraft import damage, reduced_model
+from aircraft.actuators import Actuators, ActuatorSettings
+from aircraft.condition import PlantDivergence, PlantState, SurfaceCommand
+from aircraft.derivatives import DerivativeSet
+from aircraft.trim import Trim
+
+DerivativeSource = Callable[[float, float], DerivativeSet]  # (rudder fraction, aileron fraction) -> set
+
+ALPHA_STAB_MAX_RAD = math.radians(30.0)
+BETA_MAX_RAD = math.radians(30.0)
+
+
+class TruthModelPlant:
+    """Plant interface over the reduced model; ``derivatives_for(1, 1)`` is the intact set."""
+
+    name = "truth"
+
+    def __init__(self, derivatives_for: DerivativeSource, actuators: ActuatorSettings | None = None,
+                 dt_s: float = 1.0 / 400.0):
+        self.derivatives_for = derivatives_for
+        self.dt_s = dt_s
+        self.actuators = Actuators(actuators or ActuatorSettings())
+        self.fractions = {"rudder": 1.0, "aileron": 1.0}
+        self.derivatives = derivatives_for(1.0, 1.0)
+        self.x = np.zeros(7)
+        self.t_s = 0.0
+        self.trim: Trim | None = None
+
+    def reset(self, trim: Trim) -> PlantState:
+        """Start in the model's own steady turn at the JSBSim trim's rates and bank."""
+        self.trim = trim
+        self.clear_failures()
+        d = self.derivatives
+        p, q, r = trim.rates_stab_rad_s
+        beta, da, dr = reduced_model.lateral_trim(d, p, q, r, trim.theta_stab_rad, trim.phi_stab_rad)
+        q, de = reduced_model.longitudinal_trim(d, p, r, beta, trim.theta_stab_rad, trim.phi_stab_rad)
+        self.x = np.array([p, q, r, math.tan(beta), 0.0, trim.theta_stab_rad, trim.phi_stab_rad])
+        self.actuators.reset((de, da, dr))
+        self.t_s = 0.0
+        return self.state()
+
+    def apply_failure(self, surface: str, fraction: float) -> None:
+        damage.validate_fraction(surface, fraction)
+        self.fractions[surface] = fraction
+        self.derivatives = self.derivatives_for(self.fractions["rudder"], self.fractions["aileron"])
+
+    def clear_failures(self) -> None:
+        self.fractions = {"rudder": 1.0, "aileron": 1.0}
+        self.derivatives = self.derivatives_for(1.0, 1.0)
+
+    def _surfaces_at(self, start: np.ndarray, cmd: np.ndarray, t: float) -> np.ndarray:
+        return cmd + (start - cmd) * np.exp(-t / self.actuators.tau)
+
+    def step(self, command: SurfaceCommand, duration_s: float) -> PlantState:
+        """Hold ``command`` (rad) for ``duration_s``; RK4 sub-steps of dt_s."""
+        d, h = self.derivatives, self.dt_s
+        self.actuators.set_command(command.as_tuple())
+        cmd = self.actuators.command
+        n = max(1, int(round(duration_s / h)))
+        f = reduced_model.derivative7
+        for _ in range(n):
+            s0 = self.actuators.position.copy()
+            um = self._surfaces_at(s0, cmd, 0.5 * h)
+            if self.actuators.settings.position_limits_on:
+                um = np.clip(um, -self.actuators.limits, self.actuators.limits)
+            u1 = self.actuators.step(h)  # exact lag, then the actuator's own limits
+            u0 = s0
+            x = self.x
+            k1 = f(d, x, u0)
+            k2 = f(d, x + 0.5 * h * k1, um)
+            k3 = f(d, x + 0.5 * h * k2, um)
+            k4 = f(d, x + h * k3, u1)
+            self.x = x + (h / 6.0) * (k1 + 2 * k2 + 2 * k3 + k4)
+            self.t_s += h
+            if not np.all(np.isfinite(self.x)):
+                raise PlantDivergence(self.t_s, "truth-model state is not finite")
+        alpha, beta = math.atan(self.x[4]), math.atan(self.x[3])
+        if abs(alpha) > ALPHA_STAB_MAX_RAD or abs(beta) > BETA_MAX_RAD:
+            raise PlantDivergence(self.t_s, f"alpha_stab {math.degrees(alpha):.1f} deg / beta "
+                                            f"{math.degrees(beta):.1f} deg outside the model's validity (30 deg)")
+        return self.state()
+
+    def state(self) -> PlantState:
+        p, q, r, v_u, w_u, theta, phi = (float(v) for v in self.x)
+        de, da, dr = (float(v) for v in self.actuators.position)
+        rde, rda, rdr = (float(v) for v in self.actuators.rate_rad_s())
+        alpha = math.atan(w_u)
+        trim, d = self.trim, self.derivatives
+        # normal load factor implied by the model's Z force (aero + thrust), in g
+        nz = -(d.u_bar_fps / d.g_ft_s2) * (d.c_z_alpha * alpha + d.c_z_q * q + d.c_z_de * de + d.z_intercept_1_s)
+        return PlantState(
+            t_s=self.t_s, p_stab_rad_s=p, q_stab_rad_s=q, r_stab_rad_s=r,
+            alpha_stab_rad=alpha, beta_rad=math.atan(v_u), theta_stab_rad=theta, phi_stab_rad=phi,
+            elevator_rad=de, aileron_rad=da, rudder_rad=dr,
+            elevator_rate_rad_s=rde, aileron_rate_rad_s=rda, rudder_rate_rad_s=rdr,
+            alpha_body_rad=alpha + (trim.alpha_body_rad if trim else 0.0),
+            mach=trim.condition.mach if trim else float("nan"),
+            altitude_ft=trim.condition.altitude_ft if trim else float("nan"),
+            nz_g=nz, surfaces_saturated=self.actuators.saturation_events,
+        )

@@ -1,0 +1,145 @@
+"""The ``vvroll`` command line.
+
+User mistakes (bad flags, bad scenario files, out-of-envelope conditions) exit 2
+with one line on stderr and no traceback. ``--strict`` claim failures exit 1.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+
+EXIT_USAGE = 2
+
+
+class UserError(Exception):
+    """A mistake in what the user asked for; printed as one line, exit status 2."""
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message):  # one line, status 2
+        raise UserError(f"{self.prog}: {message}")
+
+
+def _add_condition_flags(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--altitude-ft", type=float, default=None, help="altitude (ft), default 10000")
+    p.add_argument("--mach", type=float, default=None, help="Mach number, default 0.7")
+    g = p.add_mutually_exclusive_group()
+    g.add_argument("--bank-deg", type=float, default=None, help="turn bank angle (deg), default 72")
+    g.add_argument("--load-factor", type=float, default=None, help="turn load factor (g) instead of bank")
+
+
+def _condition(args):
+    from aircraft.condition import EnvelopeError, FlightCondition
+    kw = {}
+    if args.altitude_ft is not None:
+        kw["altitude_ft"] = args.altitude_ft
+    if args.mach is not None:
+        kw["mach"] = args.mach
+    if getattr(args, "bank_deg", None) is not None:
+        kw["bank_deg"] = args.bank_deg
+    if getattr(args, "load_factor", None) is not None:
+        kw["load_factor_g"] = args.load_factor
+    try:
+        return FlightCondition(**kw)
+    except EnvelopeError as exc:
+        raise UserError(str(exc)) from None
+
+
+def _trim(condition):
+    from aircraft.trim import TrimError, trim_level_turn
+    try:
+        return trim_level_turn(condition)
+    except TrimError as exc:
+        raise UserError(str(exc)) from None
+
+
+def cmd_trim(args) -> int:
+    trim = _trim(_condition(args))
+    if args.json:
+        print(json.dumps(trim.to_dict(), indent=2, sort_keys=True))
+        return 0
+    p, q, r = trim.rates_stab_rad_s
+    rows = [
+        ("condition", trim.condition.describe()),
+        ("true airspeed", f"{trim.vt_fps:.2f} ft/s"), ("dynamic pressure", f"{trim.qbar_psf:.2f} psf"),
+        ("alpha (body)", f"{math.degrees(trim.alpha_body_rad):.3f} deg"),
+        ("beta", f"{math.degrees(trim.beta_rad):.4f} deg"),
+        ("elevator", f"{math.degrees(trim.elevator_rad):.3f} deg"),
+        ("aileron", f"{math.degrees(trim.aileron_rad):.4f} deg"),
+        ("rudder", f"{math.degrees(trim.rudder_rad):.4f} deg"),
+        ("throttle command", f"{trim.throttle_cmd_norm:.4f} (x2 in the model; >0.5 = afterburner)"),
+        ("load factor Nz", f"{trim.nz_g:.4f} g"), ("turn rate", f"{math.degrees(trim.turn_rate_rad_s):.3f} deg/s"),
+        ("stability-axis P, Q, R", f"{p:+.5f}, {q:+.5f}, {r:+.5f} rad/s"),
+        ("max |residual|", f"{max(abs(v) for v in trim.residuals):.2e} (g, rad/s^2)"),
+    ]
+    for k, v in rows:
+        print(f"{k:24s} {v}")
+    return 0
+
+
+def cmd_derivatives(args) -> int:
+    from aircraft.derivatives import UNITS
+    from aircraft.extraction import extract
+    if not 0.0 <= args.rudder_area_fraction <= 1.0:
+        raise UserError(f"--rudder-area-fraction must be within [0, 1], got {args.rudder_area_fraction}")
+    ds = extract(_trim(_condition(args)), rudder_area_fraction=args.rudder_area_fraction)
+    if args.json:
+        print(ds.to_json())
+        return 0
+    print(f"# derivative set at {ds.provenance.flight_condition}, rudder area fraction "
+          f"{ds.provenance.rudder_area_fraction}, jsbsim {ds.provenance.jsbsim_version}")
+    for k, v in ds.coefficients().items():
+        print(f"{k:18s} {v: .6g} {UNITS[k]}")
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = _Parser(prog="vvroll", description="Validation harness for the velocity-vector roll control law.")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+    sub.required = True
+
+    p = sub.add_parser("trim", help="trim the JSBSim F-16 in a steady level turn and print it")
+    _add_condition_flags(p)
+    p.add_argument("--json", action="store_true", help="machine-readable JSON")
+    p.set_defaults(func=cmd_trim)
+
+    p = sub.add_parser("derivatives", help="extract the paper's stability-axis derivative set from JSBSim")
+    _add_condition_flags(p)
+    p.add_argument("--rudder-area-fraction", type=float, default=1.0, help="remaining rudder area (1 = intact)")
+    p.add_argument("--json", action="store_true", help="machine-readable JSON")
+    p.set_defaults(func=cmd_derivatives)
+
+    _register_later_commands(sub)
+    return parser
+
+
+def _register_later_commands(sub) -> None:
+    """Harness and report commands (defined in harness.commands)."""
+    try:
+        from harness import commands
+    except ImportError:
+        return
+    commands.register(sub, _Parser, _add_condition_flags)
+
+
+def main(argv=None) -> int:
+    parser = build_parser()
+    try:
+        args = parser.parse_args(argv)
+        return int(args.func(args) or 0)
+    except UserError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return EXIT_USAGE
+    except KeyboardInterrupt:
+        print("interrupted", file=sys.stderr)
+        return 130
+    except BrokenPipeError:  # output piped into head & co.
+        sys.stderr.close()
+        return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,24 @@
+"""Shared fixtures: one trim and derivative source per test session (cheap, ~20 ms)."""
+
+import functools
+
+import pytest
+
+from aircraft.condition import FlightCondition
+from aircraft.extraction import extract
+from aircraft.trim import trim_level_turn
+
+
+@pytest.fixture(scope="session")
+def trim():
+    return trim_level_turn(FlightCondition())
+
+
+@pytest.fixture(scope="session")
+def derivatives_for(trim):
+    return functools.lru_cache(maxsize=None)(lambda rudder, aileron: extract(trim, rudder, aileron))
+
+
+@pytest.fixture(scope="session")
+def derivatives(derivatives_for):
+    return derivatives_for(1.0, 1.0)
