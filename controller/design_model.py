@@ -1,0 +1,56 @@
+"""Discrete design model: fast dynamics + first-order actuators (paper Sec. IV A).
+
+Continuous 8-state model xi = (P, Q, R, alpha, beta, de, da, dr):
+    xi_dot = [[A, B], [0, -1/tau]] xi + [[0], [1/tau]] u + [[c], [0]]
+with u the actuator commands (rad). Discretized by zero-order hold at dt: the
+matrix exponential of the augmented [[Ac, Bc, cc], [0, 0, 0]] (the intercept is a
+constant input), giving xi_{k+1} = Ad xi_k + Bd u_k + cd.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.linalg import expm
+
+from controller.linearization import Linearization
+
+N_FAST = 5
+N_ACT = 3
+N_XI = N_FAST + N_ACT
+
+
+@dataclass(frozen=True)
+class DiscreteModel:
+    """xi_{k+1} = ad @ xi_k + bd @ u_k + cd (8x8, 8x3, 8), at period dt_s."""
+
+    ad: np.ndarray
+    bd: np.ndarray
+    cd: np.ndarray
+    dt_s: float
+
+
+def continuous_augmented(lin: Linearization, tau_s) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(Ac 8x8, Bc 8x3, cc 8) of the fast dynamics with first-order actuators."""
+    inv_tau = 1.0 / np.asarray(tau_s, dtype=float)
+    ac = np.zeros((N_XI, N_XI))
+    ac[:N_FAST, :N_FAST] = lin.a
+    ac[:N_FAST, N_FAST:] = lin.b
+    ac[N_FAST:, N_FAST:] = -np.diag(inv_tau)
+    bc = np.zeros((N_XI, N_ACT))
+    bc[N_FAST:, :] = np.diag(inv_tau)
+    cc = np.zeros(N_XI)
+    cc[:N_FAST] = lin.c
+    return ac, bc, cc
+
+
+def discretize(lin: Linearization, tau_s, dt_s: float) -> DiscreteModel:
+    """Zero-order-hold discretization of the augmented model (exact for held u and c)."""
+    ac, bc, cc = continuous_augmented(lin, tau_s)
+    big = np.zeros((N_XI + N_ACT + 1, N_XI + N_ACT + 1))
+    big[:N_XI, :N_XI] = ac
+    big[:N_XI, N_XI:N_XI + N_ACT] = bc
+    big[:N_XI, -1] = cc
+    e = expm(big * dt_s)
+    return DiscreteModel(ad=e[:N_XI, :N_XI], bd=e[:N_XI, N_XI:N_XI + N_ACT], cd=e[:N_XI, -1], dt_s=dt_s)

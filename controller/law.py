@@ -1,0 +1,142 @@
+"""The complete control law: one object, one verb (paper Fig. 1).
+
+Every dt: prefilter the pilot commands -> relinearize the reduced model about the
+measured state (Sec. III) -> discretize with actuators (Sec. IV A) -> horizon LQ
+(Sec. IV B, D) -> LP limiter relaxes the reference (Sec. IV E) -> apply the first
+move of the relaxed optimum; integrators integrate the error against the relaxed
+reference (so no anti-windup logic is needed, as the paper notes).
+
+Integrator update, at the start of each step with the new measurement:
+z_k = z_{k-1} + dt (r_relaxed_{k-1} - C x_k).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from typing import Callable
+
+import numpy as np
+
+from aircraft.condition import PlantState, SurfaceCommand
+from aircraft.derivatives import DerivativeSet
+from controller.design_model import discretize
+from controller.limiter import CommandLimiter, LimiterResult
+from controller.linearization import linearize
+from controller.lq import HorizonLQ, HorizonSolution
+from controller.prefilters import FirstOrderFilter, RollFlyingQualitiesFilter
+from controller.settings import ControllerSettings
+
+DerivativeSource = Callable[[float, float], DerivativeSet]  # (rudder, aileron fraction) -> set
+
+
+@dataclass(frozen=True)
+class PilotCommand:
+    """Pilot inputs: stability-axis roll rate (rad/s), stability-axis alpha and beta (rad)."""
+
+    p_rad_s: float
+    alpha_stab_rad: float
+    beta_rad: float
+
+    def as_array(self) -> np.ndarray:
+        return np.array([self.p_rad_s, self.alpha_stab_rad, self.beta_rad])
+
+
+@dataclass(frozen=True)
+class ControlStep:
+    """What one controller step produced.
+
+    command: actuator commands (rad). reference_prefiltered / reference_relaxed: (P rad/s,
+    alpha rad, beta rad) before and after the LP. eps = relaxed - prefiltered.
+    horizon: the relaxed horizon solution (commands, rates, deflections over N steps).
+    timings_ms: linearize, lq, limiter, total (wall ms).
+    """
+
+    t_s: float
+    command: SurfaceCommand
+    pilot: PilotCommand
+    reference_prefiltered: np.ndarray
+    reference_relaxed: np.ndarray
+    limiter: LimiterResult
+    horizon: HorizonSolution
+    integrators: np.ndarray
+    model_failed: bool
+    timings_ms: dict
+
+
+class RecedingHorizonController:
+    """``step(measured state, pilot command) -> ControlStep``; plant-agnostic."""
+
+    def __init__(self, settings: ControllerSettings, derivatives_for: DerivativeSource):
+        self.settings = settings
+        self.derivatives_for = derivatives_for
+        self.lq = HorizonLQ(settings)
+        self.limiter = CommandLimiter(settings.limiter, settings.horizon_steps)
+        pf = settings.prefilters
+        self.roll_filter = RollFlyingQualitiesFilter(pf.roll_tau_apply_s, pf.roll_tau_arrest_s)
+        self.alpha_filter = FirstOrderFilter(pf.alpha_tau_s)
+        self.beta_filter = FirstOrderFilter(pf.beta_tau_s)
+        self.reset(PilotCommand(0.0, 0.0, 0.0))
+
+    def reset(self, pilot: PilotCommand) -> None:
+        """Zero the integrators, start the prefilters at the given commands, intact model."""
+        self.derivatives = self.derivatives_for(1.0, 1.0)
+        self.z = np.zeros(3)
+        self.last_reference: np.ndarray | None = None
+        self.roll_filter.reset(pilot.p_rad_s)
+        self.alpha_filter.reset(pilot.alpha_stab_rad)
+        self.beta_filter.reset(pilot.beta_rad)
+        self.pending_failure: tuple[float, float, float] | None = None
+        self.model_failed = False
+
+    def notify_failure(self, t_s: float, rudder_fraction: float, aileron_fraction: float) -> None:
+        """The plant was damaged at t_s; what the model learns depends on failure_knowledge."""
+        mode = self.settings.failure_knowledge
+        if mode == "never":
+            return
+        delay = self.settings.failure_delay_s if mode == "delayed" else 0.0
+        self.pending_failure = (t_s + delay, rudder_fraction, aileron_fraction)
+
+    def _update_model(self, t_s: float) -> None:
+        if self.pending_failure and t_s + 1e-9 >= self.pending_failure[0]:
+            _, rudder, aileron = self.pending_failure
+            self.derivatives = self.derivatives_for(rudder, aileron)
+            self.pending_failure = None
+            self.model_failed = True
+
+    def step(self, state: PlantState, pilot: PilotCommand) -> ControlStep:
+        t0 = time.perf_counter()
+        s = self.settings
+        self._update_model(state.t_s)
+        x_fast = np.array(state.fast_state)
+        if not np.all(np.isfinite(x_fast)):
+            raise ValueError(f"non-finite measured state at t={state.t_s:.3f} s")
+        if self.last_reference is not None:
+            self.z = self.z + s.dt_s * (self.last_reference - x_fast[[0, 3, 4]])
+        ref = np.array([self.roll_filter.step(pilot.p_rad_s, s.dt_s),
+                        self.alpha_filter.step(pilot.alpha_stab_rad, s.dt_s),
+                        self.beta_filter.step(pilot.beta_rad, s.dt_s)])
+
+        lin = linearize(self.derivatives, x_fast, state.theta_stab_rad, state.phi_stab_rad)
+        model = discretize(lin, s.actuator_tau_s, s.dt_s)
+        t1 = time.perf_counter()
+        xi0 = np.concatenate([x_fast, state.surfaces_rad])
+        horizon = self.lq.solve(model, lin, xi0, self.z, ref, roll_stick=abs(pilot.p_rad_s) > 0.0)
+        t2 = time.perf_counter()
+        if s.limiter.enabled:
+            lim = self.limiter.solve(horizon.rates_rad_s.reshape(-1), horizon.drates_dr, ref, state.t_s)
+        else:
+            worst = float(np.max(np.abs(horizon.rates_rad_s))) - s.limiter.rate_limit_rad_s
+            lim = LimiterResult(np.zeros(3), "disabled", worst, 0.0)
+        if lim.status not in ("inactive", "disabled"):
+            horizon = horizon.shifted(lim.eps)
+        t3 = time.perf_counter()
+        relaxed = ref + lim.eps
+        self.last_reference = relaxed
+        u0 = horizon.u_rad[0]
+        timings = {"linearize": 1e3 * (t1 - t0), "lq": 1e3 * (t2 - t1), "limiter": 1e3 * (t3 - t2),
+                   "lp_solve": lim.solve_ms, "total": 1e3 * (time.perf_counter() - t0)}
+        return ControlStep(t_s=state.t_s, command=SurfaceCommand(float(u0[0]), float(u0[1]), float(u0[2])),
+                           pilot=pilot, reference_prefiltered=ref, reference_relaxed=relaxed, limiter=lim,
+                           horizon=horizon, integrators=self.z.copy(), model_failed=self.model_failed,
+                           timings_ms=timings)

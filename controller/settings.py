@@ -1,0 +1,121 @@
+"""Typed controller settings, with the paper's values as defaults (Sec. IV).
+
+Units of the weights follow the paper; with the integrators defined as time
+integrals (z_{k+1} = z_k + dt (r - C x)), every cost term comes out in rad^2
+(see controller.lq).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, field
+
+FAILURE_KNOWLEDGE_MODES = ("switch", "never", "delayed")
+
+
+@dataclass(frozen=True)
+class Weights:
+    """Quadratic-cost weights (paper Sec. IV D).
+
+    q_p_s2: (P_c - P)^2 weight, s^2.  q_alpha, q_beta: (alpha_c - alpha)^2, (beta_c - beta)^2, -.
+    q_int_p: z_P^2 (z_P in rad), -.  q_int_alpha_1_s2, q_int_beta_1_s2: z^2 (z in rad s), 1/s^2.
+    r_elevator, r_aileron, r_rudder: (delta_{k+1} - delta_k)^2, per rad^2 of deflection increment.
+    q_pdot_s4, q_qdot_s4, q_rdot_s4: angular accelerations^2, s^4.
+    q_alphadot_s2, q_betadot_s2: aerodynamic-angle rates^2, s^2.
+    rate_penalty_form: how the P, Q, R, alpha, beta rate penalties are read. "per_step" (default):
+        on the change per control step, x_{k+1} - x_k ~ dt * x_dot, like the actuator increments the
+        paper penalizes, i.e. the printed weights times dt^2 on the model's rates. "continuous": on
+        the rates themselves (rad/s^2, rad/s), the units printed beside the weights. Evidence in
+        README: with "continuous" the loaded roll never reaches -72 deg.
+    accel_scale_without_roll_stick: multiplies q_qdot_s4 and q_rdot_s4 while the roll stick is
+        neutral. The paper raises these penalties while the roll stick is used but gives a single
+        set of numbers; we take the printed ones as the roll-stick values and 1.0 (the same) otherwise.
+    """
+
+    q_p_s2: float = 50.0
+    q_alpha: float = 5000.0
+    q_beta: float = 21000.0
+    q_int_p: float = 1000.0
+    q_int_alpha_1_s2: float = 1000.0
+    q_int_beta_1_s2: float = 1000.0
+    r_elevator: float = 7.0
+    r_aileron: float = 1.0e4
+    r_rudder: float = 1.0e4
+    q_pdot_s4: float = 100.0
+    q_alphadot_s2: float = 2.0e4
+    q_betadot_s2: float = 1.0e6
+    q_qdot_s4: float = 8.0e4
+    q_rdot_s4: float = 1.0e5
+    rate_penalty_form: str = "per_step"
+    accel_scale_without_roll_stick: float = 1.0
+
+    def __post_init__(self):
+        if self.rate_penalty_form not in ("per_step", "continuous"):
+            raise ValueError(f"rate_penalty_form must be 'per_step' or 'continuous', got {self.rate_penalty_form!r}")
+        for name, value in asdict(self).items():
+            if isinstance(value, float) and value < 0:
+                raise ValueError(f"weight {name} must be >= 0, got {value}")
+
+
+@dataclass(frozen=True)
+class LimiterSettings:
+    """LP command limiter (paper Sec. IV E).
+
+    enabled: run the LP; if False the pilot reference goes to the LQ untouched.
+    rate_limit_rad_s: actuator rate bound enforced over the whole horizon (rad/s).
+    command_floor: floor on |command| in the LP cost normalisation, (P rad/s, alpha rad, beta rad),
+        so that a zero command gets a large (finite) weight instead of a division by zero.
+    solver: CVXPY solver name. CLARABEL by default: measured faster here than HiGHS through
+        CVXPY (median 1.35 vs 1.64 ms per active step on the roll) and it prints nothing.
+    """
+
+    enabled: bool = True
+    rate_limit_rad_s: float = 1.0
+    command_floor: tuple[float, float, float] = (0.05, math.radians(0.5), math.radians(0.5))
+    solver: str = "CLARABEL"
+
+
+@dataclass(frozen=True)
+class PrefilterSettings:
+    """Reference prefilters (first order).
+
+    roll_tau_apply_s / roll_tau_arrest_s: roll flying-qualities filter, paper Sec. IV C (0.8 s / 0.4 s).
+    alpha_tau_s, beta_tau_s: alpha and beta handling-qualities models. The paper gives no values;
+        we chose 0.25 s and 0.3 s (see README for why).
+    """
+
+    roll_tau_apply_s: float = 0.8
+    roll_tau_arrest_s: float = 0.4
+    alpha_tau_s: float = 0.25
+    beta_tau_s: float = 0.3
+
+
+@dataclass(frozen=True)
+class ControllerSettings:
+    """dt_s: control period (s), paper 0.01.  horizon_steps: N, paper 20 (T = 0.2 s).
+    actuator_tau_s: first-order actuator time constants in the design model (s), paper 0.05.
+    failure_knowledge: "switch" (model switches to the damaged derivatives at the failure, as the
+        paper assumes), "never" (controller keeps the intact model), "delayed" (switches
+        failure_delay_s after the failure).
+    """
+
+    dt_s: float = 0.01
+    horizon_steps: int = 20
+    actuator_tau_s: tuple[float, float, float] = (0.05, 0.05, 0.05)
+    weights: Weights = field(default_factory=Weights)
+    limiter: LimiterSettings = field(default_factory=LimiterSettings)
+    prefilters: PrefilterSettings = field(default_factory=PrefilterSettings)
+    failure_knowledge: str = "switch"
+    failure_delay_s: float = 0.0
+
+    def __post_init__(self):
+        if self.failure_knowledge not in FAILURE_KNOWLEDGE_MODES:
+            raise ValueError(f"failure_knowledge must be one of {FAILURE_KNOWLEDGE_MODES}, "
+                             f"got {self.failure_knowledge!r}")
+        if self.dt_s <= 0 or self.horizon_steps < 1:
+            raise ValueError("dt_s must be > 0 and horizon_steps >= 1")
+        if self.failure_delay_s < 0:
+            raise ValueError("failure_delay_s must be >= 0")
+
+    def to_dict(self) -> dict:
+        return asdict(self)
