@@ -1,0 +1,174 @@
+"""The paper's claims as computable metrics, one table (reading notes sec. 9).
+
+Thresholds come from reading the paper's figures (the brief's starting values); a
+threshold changes only with evidence, written beside it. Every metric is computed
+from a run's history.csv, so reports and tests judge exactly what was written.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+import pandas as pd
+
+RATE_LIMIT_RAD_S = 1.05  # the LP bound is 1 rad/s; 5 % for the discrete prediction vs plant
+
+
+@dataclass(frozen=True)
+class ClaimResult:
+    """A claim judged on one run. value in `unit`; passed = value <op> threshold."""
+
+    claim_id: str
+    figure: str
+    description: str
+    value: float
+    unit: str
+    op: str
+    threshold: float
+    passed: bool
+
+
+@dataclass(frozen=True)
+class Claim:
+    claim_id: str
+    figure: str
+    description: str
+    unit: str
+    op: str  # "<=" or ">=" or "<"
+    threshold: float
+    measure: Callable[[pd.DataFrame], float]
+
+    def judge(self, df: pd.DataFrame) -> ClaimResult:
+        try:
+            value = float(self.measure(df))
+        except (ValueError, IndexError, KeyError):
+            value = float("nan")
+        ok = {"<=": value <= self.threshold, ">=": value >= self.threshold, "<": value < self.threshold}[self.op]
+        return ClaimResult(self.claim_id, self.figure, self.description, value, self.unit, self.op,
+                           self.threshold, bool(ok and math.isfinite(value)))
+
+
+def _window(df, t0=None, t1=None):
+    m = np.ones(len(df), dtype=bool)
+    if t0 is not None:
+        m &= df.t_s.values >= t0 - 1e-9
+    if t1 is not None:
+        m &= df.t_s.values < t1 - 1e-9
+    if not m.any():
+        raise ValueError("empty window")
+    return df[m]
+
+
+def _rms(x) -> float:
+    x = np.asarray(x, dtype=float)
+    return float(np.sqrt(np.mean(x * x)))
+
+
+def _max_abs(x) -> float:
+    return float(np.max(np.abs(np.asarray(x, dtype=float))))
+
+
+def _first_time(df, mask) -> float:
+    idx = np.flatnonzero(mask)
+    if len(idx) == 0:
+        return float("inf")
+    return float(df.t_s.values[idx[0]])
+
+
+def _peak_rate(df) -> float:
+    return _max_abs(df[["de_rate_rad_s", "da_rate_rad_s", "dr_rate_rad_s"]].values)
+
+
+ROLL = [
+    Claim("bank_passes_-60_by_2.5s", "Fig. 4", "bank angle passes -60 deg by 2.5 s", "s", "<=", 2.5,
+          lambda d: _first_time(d, d.phi_deg.values <= -60.0)),
+    Claim("bank_held_after_3s", "Fig. 4", "bank within 6 deg of -72 deg after 3 s", "deg", "<=", 6.0,
+          lambda d: _max_abs(_window(d, 3.0).phi_deg + 72.0)),
+    Claim("roll_arrested_after_3s", "Fig. 4", "|P| after 3 s (roll arrested, P ~ Pc ~ 0)", "rad/s", "<=", 0.05,
+          lambda d: _max_abs(_window(d, 3.0).p_stab_rad_s)),
+    Claim("p_tracking_rms_0_3s", "Fig. 2", "RMS(P - P_ref) over 0-3 s", "rad/s", "<=", 0.15,
+          lambda d: _rms(_window(d, 0.0, 3.0).eval("p_stab_rad_s - p_ref_rad_s"))),
+    Claim("p_tracking_rms_before_failure", "Fig. 2", "RMS(P - P_ref) over 0-1 s (before the failure)", "rad/s",
+          "<=", 0.15, lambda d: _rms(_window(d, 0.0, 1.0).eval("p_stab_rad_s - p_ref_rad_s"))),
+    Claim("p_tracking_rms_after_failure", "Fig. 2", "RMS(P - P_ref) over 1-3 s (after the failure)", "rad/s",
+          "<=", 0.15, lambda d: _rms(_window(d, 1.0, 3.0).eval("p_stab_rad_s - p_ref_rad_s"))),
+    Claim("alpha_not_unloaded", "Fig. 3", "max |alpha_stab| (the aircraft is not unloaded)", "deg", "<=", 1.5,
+          lambda d: _max_abs(d.alpha_stab_deg)),
+    Claim("beta_tracking", "Fig. 3", "max |beta - beta_ref| (beta0 -> -beta0)", "deg", "<=", 1.5,
+          lambda d: _max_abs(d.beta_deg - d.beta_ref_deg)),
+    Claim("q_returns_to_trim", "Fig. 5", "max |Q - Q0| after 3.5 s", "rad/s", "<=", 0.02,
+          lambda d: _max_abs(_window(d, 3.5).q_rad_s - d.q_rad_s.values[0])),
+    Claim("r_reverses", "Fig. 5", "R_final / R0 (negative: yaw rate polarity reversed)", "-", "<", 0.0,
+          lambda d: float(d.r_stab_rad_s.values[-1] / d.r_stab_rad_s.values[0])),
+    Claim("surface_rates_limited", "Fig. 6", "peak surface rate, any surface", "rad/s", "<=", RATE_LIMIT_RAD_S,
+          _peak_rate),
+]
+
+ALPHA_PULSE = [
+    Claim("alpha_tracks_hq_model", "Fig. 7", "RMS(alpha - alpha_HQ)", "deg", "<=", 0.5,
+          lambda d: _rms(d.alpha_stab_deg - d.alpha_hq_deg)),
+    Claim("beta_stays_zero", "Fig. 7", "max |beta - beta0| (off-axis)", "deg", "<=", 0.5,
+          lambda d: _max_abs(d.beta_deg - d.beta_deg.values[0])),
+    Claim("no_roll_coupling", "Fig. 8", "max |P - P0|", "rad/s", "<=", 0.05,
+          lambda d: _max_abs(d.p_stab_rad_s - d.p_stab_rad_s.values[0])),
+    Claim("no_yaw_coupling", "Fig. 8", "max |R - R0|", "rad/s", "<=", 0.05,
+          lambda d: _max_abs(d.r_stab_rad_s - d.r_stab_rad_s.values[0])),
+    Claim("surface_rates_limited", "Fig. 9", "peak surface rate, any surface", "rad/s", "<=", RATE_LIMIT_RAD_S,
+          _peak_rate),
+]
+
+BETA_PULSE = [
+    Claim("beta_tracks_hq_model", "Fig. 10", "RMS(beta - beta_HQ)", "deg", "<=", 0.75,
+          lambda d: _rms(d.beta_deg - d.beta_hq_deg)),
+    Claim("alpha_stays_zero", "Fig. 10", "max |alpha_stab| (off-axis)", "deg", "<=", 0.5,
+          lambda d: _max_abs(d.alpha_stab_deg)),
+    Claim("roll_coupling_small", "Fig. 11", "max |P - P0|", "rad/s", "<=", 0.15,
+          lambda d: _max_abs(d.p_stab_rad_s - d.p_stab_rad_s.values[0])),
+    Claim("surface_rates_limited", "Fig. 12", "peak surface rate, any surface", "rad/s", "<=", RATE_LIMIT_RAD_S,
+          _peak_rate),
+]
+
+CLAIMS = {"roll": ROLL, "alpha_pulse": ALPHA_PULSE, "beta_pulse": BETA_PULSE}
+
+LIMITER_MATTERS = Claim("limiter_matters", "Fig. 6", "peak surface rate of the same roll without the limiter",
+                        "rad/s", ">=", 1.0, _peak_rate)
+
+
+def read_history(run_dir: str | Path) -> pd.DataFrame:
+    return pd.read_csv(Path(run_dir) / "history.csv")
+
+
+def evaluate_run(run_dir: str | Path, claim_set: str | None) -> list[ClaimResult]:
+    """Judge every claim of ``claim_set`` on the run's history (an empty list for custom runs)."""
+    if not claim_set:
+        return []
+    df = read_history(run_dir)
+    if df.empty:
+        return [ClaimResult(c.claim_id, c.figure, c.description, float("nan"), c.unit, c.op, c.threshold, False)
+                for c in CLAIMS[claim_set]]
+    return [c.judge(df) for c in CLAIMS[claim_set]]
+
+
+def summary(run_dir: str | Path) -> dict:
+    """Peak rates, LP activity and controller timing of one run."""
+    run_dir = Path(run_dir)
+    df = read_history(run_dir)
+    out = {"samples": int(len(df))}
+    if not df.empty:
+        out.update({
+            "t_end_s": float(df.t_s.values[-1]),
+            "peak_rate_rad_s": {s: _max_abs(df[f"{s}_rate_rad_s"]) for s in ("de", "da", "dr")},
+            "lp_steps": {k: int(v) for k, v in df.lp_status.value_counts().items()},
+        })
+    timing_path = run_dir / "timing.csv"
+    if timing_path.exists():
+        tm = pd.read_csv(timing_path)
+        if not tm.empty:
+            out["controller_ms"] = {col: {"median": float(tm[col].median()), "p95": float(tm[col].quantile(0.95)),
+                                          "max": float(tm[col].max())}
+                                    for col in ("linearize_ms", "lq_ms", "limiter_ms", "controller_ms")}
+    return out

@@ -1,0 +1,180 @@
+"""Closed-loop runs: controller at 100 Hz, plant at its own step, zero-order hold between.
+
+A run is a plain function of a picklable :class:`harness.scenario.Scenario` and writes,
+into its output folder:
+  history.csv   the time history (schema in README), written as the run goes and flushed
+                every simulated second, so a crash or Ctrl-C keeps what was computed;
+                deterministic: same scenario, same bytes;
+  timing.csv    controller wall time per step (ms); the only non-deterministic output;
+  metrics.json  the paper's claims evaluated on this run (harness.metrics);
+  run.json      scenario, status, trim, derivative set, settings, versions, git commit, seed.
+"""
+
+from __future__ import annotations
+
+import csv
+import functools
+import json
+import math
+import subprocess
+import time
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+
+from aircraft.condition import PlantDivergence
+from aircraft.extraction import extract
+from aircraft.jsbsim_plant import JSBSimPlant
+from aircraft.trim import trim_level_turn
+from aircraft.truth_plant import TruthModelPlant
+from controller.law import PilotCommand, RecedingHorizonController
+from controller.limiter import LimiterError
+from controller.settings import ControllerSettings, LimiterSettings
+from harness import metrics
+from harness.scenario import Scenario
+
+DT_S = 0.01
+FLUSH_EVERY_STEPS = 100  # one simulated second
+
+COLUMNS = [
+    "t_s", "phi_deg", "theta_deg", "p_stab_rad_s", "q_rad_s", "r_stab_rad_s", "alpha_stab_deg", "alpha_body_deg",
+    "beta_deg", "de_deg", "da_deg", "dr_deg", "de_cmd_deg", "da_cmd_deg", "dr_cmd_deg",
+    "de_rate_rad_s", "da_rate_rad_s", "dr_rate_rad_s", "p_pilot_rad_s", "p_prefilt_rad_s", "p_ref_rad_s",
+    "alpha_pilot_deg", "alpha_hq_deg", "alpha_ref_deg", "beta_pilot_deg", "beta_hq_deg", "beta_ref_deg",
+    "eps_p", "eps_alpha", "eps_beta", "lp_status", "lp_max_violation_rad_s", "mach", "altitude_ft", "nz_g",
+    "failure_active", "model_failed", "surfaces_saturated",
+]
+TIMING_COLUMNS = ["t_s", "linearize_ms", "lq_ms", "limiter_ms", "lp_solve_ms", "controller_ms"]
+
+
+@dataclass(frozen=True)
+class RunResult:
+    """status: "completed", "diverged", "interrupted" or "error"; message says what and when."""
+
+    scenario: str
+    plant: str
+    status: str
+    message: str
+    out_dir: str
+    claims: tuple
+    wall_s: float
+
+
+def versions() -> dict:
+    import cvxpy
+    import jsbsim
+    from importlib.metadata import PackageNotFoundError, version
+    try:
+        vv = version("vvroll")
+    except PackageNotFoundError:
+        vv = "unknown"
+    return {"vvroll": vv, "jsbsim": getattr(jsbsim, "__version__", "unknown"), "cvxpy": cvxpy.__version__,
+            "numpy": np.__version__, "git_commit": git_commit()}
+
+
+def git_commit() -> str:
+    try:
+        out = subprocess.run(["git", "rev-parse", "HEAD"], cwd=Path(__file__).parent, capture_output=True,
+                             text=True, timeout=5)
+        return out.stdout.strip() if out.returncode == 0 else "unknown"
+    except (OSError, subprocess.SubprocessError):
+        return "unknown"
+
+
+def controller_settings(s: Scenario) -> ControllerSettings:
+    return ControllerSettings(weights=s.weights(), limiter=LimiterSettings(enabled=s.controller.limiter),
+                              failure_knowledge=s.controller.failure_knowledge,
+                              failure_delay_s=s.controller.failure_delay_s)
+
+
+def _fmt(v) -> str:
+    if isinstance(v, str):
+        return v
+    if isinstance(v, (bool, np.bool_)):
+        return str(int(v))
+    return f"{float(v):.9g}"
+
+
+def run_scenario(scenario: Scenario, plant_name: str, out_dir: str | Path, progress=None) -> RunResult:
+    """Fly ``scenario`` on ``plant_name`` ("truth" or "jsbsim"), writing into ``out_dir``."""
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    started = time.perf_counter()
+    trim = trim_level_turn(scenario.condition)
+    derivatives_for = functools.lru_cache(maxsize=None)(lambda rudder, aileron: extract(trim, rudder, aileron))
+    plant = TruthModelPlant(derivatives_for) if plant_name == "truth" else JSBSimPlant()
+    settings = controller_settings(scenario)
+    ctl = RecedingHorizonController(settings, derivatives_for)
+    state = plant.reset(trim)
+    beta0 = state.beta_rad
+    # prefilters start at the pre-maneuver (trim) values, not at the first pilot input
+    ctl.reset(PilotCommand(state.p_stab_rad_s, state.alpha_stab_rad, beta0))
+    tau = np.asarray(plant.actuators.settings.tau_s)
+    run_info = {"scenario": asdict(scenario), "plant": plant_name, "trim": trim.to_dict(),
+                "initial_state": {k: v for k, v in asdict(state).items() if k != "extra"},
+                "derivatives": json.loads(derivatives_for(1.0, 1.0).to_json()),
+                "controller_settings": settings.to_dict(), "versions": versions(), "seed": scenario.seed,
+                "dt_s": DT_S, "plant_dt_s": plant.dt_s, "status": "running"}
+    (out / "run.json").write_text(json.dumps(run_info, indent=2, sort_keys=True, default=float))
+    status, message = "completed", "completed"
+    n_steps = int(round(scenario.duration_s / DT_S))
+    applied = set()
+    rudder, aileron = 1.0, 1.0
+    with open(out / "history.csv", "w", newline="") as fh, open(out / "timing.csv", "w", newline="") as th:
+        writer, timing = csv.writer(fh, lineterminator="\n"), csv.writer(th, lineterminator="\n")
+        writer.writerow(COLUMNS)
+        timing.writerow(TIMING_COLUMNS)
+        try:
+            for k in range(n_steps):
+                t = k * DT_S
+                for i, f in enumerate(scenario.failures):
+                    if i not in applied and t + 1e-9 >= f.t_s:
+                        plant.apply_failure(f.surface, f.fraction)
+                        if f.surface == "rudder":
+                            rudder = f.fraction
+                        else:
+                            aileron = f.fraction
+                        ctl.notify_failure(t, rudder, aileron)
+                        applied.add(i)
+                pilot = PilotCommand(*scenario.pilot(t, beta0))
+                step = ctl.step(state, pilot)
+                cmd = np.array(step.command.as_tuple())
+                rates = (cmd - np.array(state.surfaces_rad)) / tau
+                hq = step.reference_prefiltered
+                rel = step.reference_relaxed
+                writer.writerow([_fmt(v) for v in (
+                    t, math.degrees(state.phi_stab_rad), math.degrees(state.theta_stab_rad), state.p_stab_rad_s,
+                    state.q_stab_rad_s, state.r_stab_rad_s, math.degrees(state.alpha_stab_rad),
+                    math.degrees(state.alpha_body_rad), math.degrees(state.beta_rad),
+                    *np.degrees(state.surfaces_rad), *np.degrees(cmd), *rates,
+                    pilot.p_rad_s, hq[0], rel[0], math.degrees(pilot.alpha_stab_rad), math.degrees(hq[1]),
+                    math.degrees(rel[1]), math.degrees(pilot.beta_rad), math.degrees(hq[2]), math.degrees(rel[2]),
+                    *step.limiter.eps, step.limiter.status, step.limiter.max_violation_rad_s,
+                    state.mach, state.altitude_ft, state.nz_g, bool(applied), step.model_failed,
+                    state.surfaces_saturated)])
+                tm = step.timings_ms
+                timing.writerow([_fmt(t)] + [f"{tm[k]:.4f}" for k in ("linearize", "lq", "limiter", "lp_solve", "total")])
+                state = plant.step(step.command, DT_S)
+                if (k + 1) % FLUSH_EVERY_STEPS == 0:
+                    fh.flush()
+                    th.flush()
+                    if progress:
+                        progress(plant_name, (k + 1) * DT_S, scenario.duration_s)
+        except PlantDivergence as exc:
+            status, message = "diverged", f"diverged at t={exc.t_s:.3f} s: {exc.reason}"
+        except LimiterError as exc:
+            status, message = "error", f"limiter error: {exc}"
+        except KeyboardInterrupt:
+            status, message = "interrupted", f"interrupted at t={k * DT_S:.2f} s"
+    claim_results = metrics.evaluate_run(out, scenario.claims)
+    wall = time.perf_counter() - started
+    (out / "metrics.json").write_text(json.dumps(
+        {"status": status, "message": message, "claims": [asdict(c) for c in claim_results],
+         "summary": metrics.summary(out)}, indent=2, sort_keys=True))
+    run_info.update(status=status, message=message, wall_s=wall)
+    (out / "run.json").write_text(json.dumps(run_info, indent=2, sort_keys=True, default=float))
+    result = RunResult(scenario.name, plant_name, status, message, str(out), tuple(claim_results), wall)
+    if status == "interrupted":
+        raise KeyboardInterrupt(message)
+    return result

@@ -1,0 +1,342 @@
+"""Scenarios: typed, loadable from TOML, validated before anything runs.
+
+A scenario file (TOML) looks like::
+
+    name = "my-roll"
+    duration_s = 5.0
+    plants = ["truth", "jsbsim"]          # optional, default both
+    claims = "roll"                        # optional: roll | alpha_pulse | beta_pulse
+    [condition]                            # optional, defaults: 10000 ft, M 0.7, bank 72 deg
+    altitude_ft = 10000.0
+    mach = 0.7
+    bank_deg = 72.0                        # or load_factor_g = 3.0
+    [commands]                             # each channel: a list of elements, summed
+    roll_rate_rad_s = [{kind = "pulse", amplitude = -2.1, start_s = 0.0, duration_s = 1.5}]
+    alpha_deg = []                         # stability-axis alpha, added to its trim value (0)
+    beta_deg = [{kind = "reverse_trim", start_s = 1.225}]   # added to the trim sideslip
+    [[failures]]
+    surface = "rudder"                     # rudder (area) or aileron (effectiveness)
+    fraction = 0.5
+    t_s = 1.0
+    [controller]
+    limiter = true
+    failure_knowledge = "switch"           # switch | never | delayed
+    failure_delay_s = 0.0
+    [controller.weights]                   # any field of controller.settings.Weights
+    q_p_s2 = 50.0
+
+Element kinds: pulse (amplitude, start_s, duration_s), step (amplitude, start_s),
+doublet (amplitude, start_s, duration_s: +amplitude for the first half, - for the second),
+ramp (rate per s, start_s, end_s: grows then holds), table (points = [[t_s, value], ...],
+linear, held outside), reverse_trim (start_s: steps the channel's trim value to its
+negative, e.g. beta_0 -> -beta_0). Roll-rate amplitudes in rad/s, alpha/beta in deg.
+Signs: positive roll rate is right wing down, so the paper's +72 -> -72 deg roll is a
+negative roll-rate pulse (the paper quotes the 2.1 rad/s magnitude).
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+from dataclasses import dataclass, field, fields
+from pathlib import Path
+
+from aircraft.condition import EnvelopeError, FlightCondition
+from aircraft.damage import SURFACES
+from controller.settings import FAILURE_KNOWLEDGE_MODES, Weights
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover
+    import tomli as tomllib
+
+PLANTS = ("truth", "jsbsim")
+CLAIM_SETS = ("roll", "alpha_pulse", "beta_pulse")
+CHANNELS = ("roll_rate_rad_s", "alpha_deg", "beta_deg")
+MAX_DURATION_S = 60.0
+# Pilot command envelope (total stability-axis values the controller may be asked for).
+MAX_ROLL_RATE_RAD_S = 5.0
+MAX_ALPHA_DEG = 15.0
+MAX_BETA_DEG = 10.0
+
+ELEMENT_KEYS = {
+    "pulse": {"amplitude", "start_s", "duration_s"},
+    "step": {"amplitude", "start_s"},
+    "doublet": {"amplitude", "start_s", "duration_s"},
+    "ramp": {"rate", "start_s", "end_s"},
+    "table": {"points"},
+    "reverse_trim": {"start_s"},
+}
+
+
+class ScenarioError(ValueError):
+    """A scenario (file or flags) that cannot be flown; says where and what was expected."""
+
+
+@dataclass(frozen=True)
+class Element:
+    """One command element; see the module docstring for kinds and units."""
+
+    kind: str
+    amplitude: float = 0.0
+    start_s: float = 0.0
+    duration_s: float = 0.0
+    rate: float = 0.0
+    end_s: float = 0.0
+    points: tuple[tuple[float, float], ...] = ()
+
+    def value(self, t_s: float, trim_value: float) -> float:
+        k = self.kind
+        if k == "pulse":
+            return self.amplitude if self.start_s <= t_s < self.start_s + self.duration_s else 0.0
+        if k == "step":
+            return self.amplitude if t_s >= self.start_s else 0.0
+        if k == "doublet":
+            half = self.start_s + 0.5 * self.duration_s
+            if self.start_s <= t_s < half:
+                return self.amplitude
+            return -self.amplitude if half <= t_s < self.start_s + self.duration_s else 0.0
+        if k == "ramp":
+            return self.rate * (min(max(t_s, self.start_s), self.end_s) - self.start_s)
+        if k == "table":
+            ts = [p[0] for p in self.points]
+            vs = [p[1] for p in self.points]
+            if t_s <= ts[0]:
+                return vs[0]
+            if t_s >= ts[-1]:
+                return vs[-1]
+            for i in range(1, len(ts)):
+                if t_s <= ts[i]:
+                    f = (t_s - ts[i - 1]) / (ts[i] - ts[i - 1])
+                    return vs[i - 1] + f * (vs[i] - vs[i - 1])
+        if k == "reverse_trim":
+            return -2.0 * trim_value if t_s >= self.start_s else 0.0
+        raise AssertionError(k)
+
+
+@dataclass(frozen=True)
+class Failure:
+    """surface: "rudder" (remaining area) or "aileron" (remaining effectiveness); fraction in [0, 1];
+    t_s: onset time (s)."""
+
+    surface: str
+    fraction: float
+    t_s: float
+
+
+@dataclass(frozen=True)
+class ControllerChoice:
+    """limiter on/off, failure_knowledge mode and delay (s), weight overrides (Weights fields)."""
+
+    limiter: bool = True
+    failure_knowledge: str = "switch"
+    failure_delay_s: float = 0.0
+    weights: tuple[tuple[str, float], ...] = ()
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """Everything a run needs; picklable, so runs can go to worker processes."""
+
+    name: str
+    duration_s: float
+    condition: FlightCondition = field(default_factory=FlightCondition)
+    roll_rate_rad_s: tuple[Element, ...] = ()
+    alpha_deg: tuple[Element, ...] = ()
+    beta_deg: tuple[Element, ...] = ()
+    failures: tuple[Failure, ...] = ()
+    controller: ControllerChoice = field(default_factory=ControllerChoice)
+    plants: tuple[str, ...] = PLANTS
+    claims: str | None = None
+    description: str = ""
+    seed: int = 0
+    source: str = "built-in"
+
+    def pilot(self, t_s: float, beta_trim_rad: float) -> tuple[float, float, float]:
+        """(P rad/s, alpha_stab rad, beta rad) the pilot commands at t_s (before prefilters)."""
+        p = sum(e.value(t_s, 0.0) for e in self.roll_rate_rad_s)
+        a = math.radians(sum(e.value(t_s, 0.0) for e in self.alpha_deg))
+        b_deg0 = math.degrees(beta_trim_rad)
+        b = math.radians(b_deg0 + sum(e.value(t_s, b_deg0) for e in self.beta_deg))
+        return p, a, b
+
+    def weights(self) -> Weights:
+        return Weights(**dict(self.controller.weights))
+
+
+def _where(src: str, key: str) -> str:
+    return f"{src}: {key}"
+
+
+def _expect(cond: bool, src: str, key: str, what: str) -> None:
+    if not cond:
+        raise ScenarioError(f"{_where(src, key)}: {what}")
+
+
+def _number(value, src, key) -> float:
+    _expect(isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value),
+            src, key, f"expected a number, got {value!r}")
+    return float(value)
+
+
+def _check_keys(table: dict, allowed: set, required: set, src: str, where: str) -> None:
+    unknown = sorted(set(table) - allowed)
+    _expect(not unknown, src, f"{where}{unknown[0] if unknown else ''}", f"unknown key; expected one of "
+            f"{', '.join(sorted(allowed))}")
+    missing = sorted(required - set(table))
+    _expect(not missing, src, f"{where}{missing[0] if missing else ''}", "missing required key")
+
+
+def _element(raw, src: str, where: str, duration: float) -> Element:
+    _expect(isinstance(raw, dict), src, where, "expected a table like {kind = \"pulse\", ...}")
+    _expect("kind" in raw, src, where + ".kind", "missing required key")
+    kind = raw["kind"]
+    _expect(kind in ELEMENT_KEYS, src, where + ".kind", f"expected one of {', '.join(ELEMENT_KEYS)}, got {kind!r}")
+    _check_keys(raw, ELEMENT_KEYS[kind] | {"kind"}, ELEMENT_KEYS[kind], src, where + ".")
+    kw = {"kind": kind}
+    for key in ELEMENT_KEYS[kind] - {"points"}:
+        kw[key] = _number(raw[key], src, f"{where}.{key}")
+    for key in ("start_s", "duration_s", "end_s"):
+        if key in kw:
+            _expect(kw[key] >= 0.0, src, f"{where}.{key}", f"must be >= 0, got {kw[key]}")
+    if "start_s" in kw:
+        _expect(kw["start_s"] <= duration, src, f"{where}.start_s",
+                f"starts at {kw['start_s']} s, after the end of the run ({duration} s)")
+    if kind == "ramp":
+        _expect(kw["end_s"] >= kw["start_s"], src, f"{where}.end_s", "must be >= start_s")
+    if kind == "table":
+        pts = raw["points"]
+        _expect(isinstance(pts, list) and len(pts) >= 2 and all(isinstance(p, list) and len(p) == 2 for p in pts),
+                src, f"{where}.points", "expected a list of at least two [t_s, value] pairs")
+        pts = tuple((_number(p[0], src, f"{where}.points"), _number(p[1], src, f"{where}.points")) for p in pts)
+        _expect(all(b[0] > a[0] for a, b in zip(pts, pts[1:])), src, f"{where}.points", "times must increase")
+        kw["points"] = pts
+    return Element(**kw)
+
+
+def from_dict(data: dict, src: str = "<scenario>") -> Scenario:
+    """Build and validate a scenario from a TOML-shaped dict. Raises ScenarioError."""
+    top = {"name", "description", "duration_s", "condition", "commands", "failures", "controller",
+           "plants", "claims", "seed"}
+    _check_keys(data, top, {"name", "duration_s"}, src, "")
+    _expect(isinstance(data["name"], str) and data["name"], src, "name", "expected a non-empty string")
+    duration = _number(data["duration_s"], src, "duration_s")
+    _expect(0.0 < duration <= MAX_DURATION_S, src, "duration_s", f"must be in (0, {MAX_DURATION_S}] s, got {duration}")
+
+    cond_raw = data.get("condition", {})
+    _expect(isinstance(cond_raw, dict), src, "condition", "expected a table")
+    _check_keys(cond_raw, {"altitude_ft", "mach", "bank_deg", "load_factor_g"}, set(), src, "condition.")
+    _expect(not ("bank_deg" in cond_raw and "load_factor_g" in cond_raw), src, "condition",
+            "give bank_deg or load_factor_g, not both")
+    try:
+        condition = FlightCondition(**{k: _number(v, src, f"condition.{k}") for k, v in cond_raw.items()})
+    except EnvelopeError as exc:
+        raise ScenarioError(f"{_where(src, 'condition')}: {exc}") from None
+
+    cmd_raw = data.get("commands", {})
+    _expect(isinstance(cmd_raw, dict), src, "commands", "expected a table")
+    _check_keys(cmd_raw, set(CHANNELS), set(), src, "commands.")
+    channels = {}
+    for ch in CHANNELS:
+        items = cmd_raw.get(ch, [])
+        _expect(isinstance(items, list), src, f"commands.{ch}", "expected a list of elements")
+        channels[ch] = tuple(_element(e, src, f"commands.{ch}[{i}]", duration) for i, e in enumerate(items))
+
+    failures = []
+    fail_raw = data.get("failures", [])
+    _expect(isinstance(fail_raw, list), src, "failures", "expected an array of tables [[failures]]")
+    for i, f in enumerate(fail_raw):
+        where = f"failures[{i}]"
+        _expect(isinstance(f, dict), src, where, "expected a table")
+        _check_keys(f, {"surface", "fraction", "t_s"}, {"surface", "fraction", "t_s"}, src, where + ".")
+        _expect(f["surface"] in SURFACES, src, where + ".surface", f"expected one of {', '.join(SURFACES)}")
+        frac = _number(f["fraction"], src, where + ".fraction")
+        _expect(0.0 <= frac <= 1.0, src, where + ".fraction", f"must be within [0, 1], got {frac}")
+        t = _number(f["t_s"], src, where + ".t_s")
+        _expect(0.0 <= t < duration, src, where + ".t_s", f"must be within [0, duration_s={duration}), got {t}")
+        failures.append(Failure(f["surface"], frac, t))
+
+    ctl_raw = data.get("controller", {})
+    _expect(isinstance(ctl_raw, dict), src, "controller", "expected a table")
+    _check_keys(ctl_raw, {"limiter", "failure_knowledge", "failure_delay_s", "weights"}, set(), src, "controller.")
+    limiter = ctl_raw.get("limiter", True)
+    _expect(isinstance(limiter, bool), src, "controller.limiter", "expected true or false")
+    mode = ctl_raw.get("failure_knowledge", "switch")
+    _expect(mode in FAILURE_KNOWLEDGE_MODES, src, "controller.failure_knowledge",
+            f"expected one of {', '.join(FAILURE_KNOWLEDGE_MODES)}, got {mode!r}")
+    delay = _number(ctl_raw.get("failure_delay_s", 0.0), src, "controller.failure_delay_s")
+    _expect(delay >= 0.0, src, "controller.failure_delay_s", "must be >= 0")
+    w_raw = ctl_raw.get("weights", {})
+    _expect(isinstance(w_raw, dict), src, "controller.weights", "expected a table")
+    weight_fields = {f.name for f in fields(Weights)}
+    _check_keys(w_raw, weight_fields, set(), src, "controller.weights.")
+    weights = []
+    for k, v in w_raw.items():
+        if k == "rate_penalty_form":
+            _expect(v in ("per_step", "continuous"), src, "controller.weights.rate_penalty_form",
+                    "expected \"per_step\" or \"continuous\"")
+            weights.append((k, v))
+        else:
+            val = _number(v, src, f"controller.weights.{k}")
+            _expect(val >= 0, src, f"controller.weights.{k}", "must be >= 0")
+            weights.append((k, val))
+
+    plants = data.get("plants", list(PLANTS))
+    _expect(isinstance(plants, list) and plants and all(p in PLANTS for p in plants), src, "plants",
+            f"expected a non-empty list drawn from {', '.join(PLANTS)}")
+    claims = data.get("claims")
+    _expect(claims is None or claims in CLAIM_SETS, src, "claims", f"expected one of {', '.join(CLAIM_SETS)}")
+    seed = data.get("seed", 0)
+    _expect(isinstance(seed, int) and not isinstance(seed, bool), src, "seed", "expected an integer")
+    desc = data.get("description", "")
+    _expect(isinstance(desc, str), src, "description", "expected a string")
+    scenario = Scenario(
+        name=data["name"], duration_s=duration, condition=condition, failures=tuple(failures),
+        controller=ControllerChoice(limiter, mode, delay, tuple(sorted(weights))),
+        plants=tuple(plants), claims=claims, description=desc, seed=seed, source=src, **channels)
+    _check_command_envelope(scenario, src)
+    return scenario
+
+
+def _check_command_envelope(s: Scenario, src: str) -> None:
+    """Sample the pilot commands (trim beta taken as 0) and reject out-of-envelope values."""
+    n = int(s.duration_s / 0.01) + 1
+    for k in range(n):
+        p, a, b = s.pilot(k * 0.01, 0.0)
+        _expect(abs(p) <= MAX_ROLL_RATE_RAD_S, src, "commands.roll_rate_rad_s",
+                f"{p:.2f} rad/s at t={k * 0.01:.2f} s exceeds the {MAX_ROLL_RATE_RAD_S} rad/s envelope")
+        _expect(abs(math.degrees(a)) <= MAX_ALPHA_DEG, src, "commands.alpha_deg",
+                f"{math.degrees(a):.1f} deg at t={k * 0.01:.2f} s exceeds the +/-{MAX_ALPHA_DEG} deg envelope")
+        _expect(abs(math.degrees(b)) <= MAX_BETA_DEG, src, "commands.beta_deg",
+                f"{math.degrees(b):.1f} deg at t={k * 0.01:.2f} s exceeds the +/-{MAX_BETA_DEG} deg envelope")
+
+
+def load(path: str | Path) -> Scenario:
+    """Read and validate a scenario TOML file. Raises ScenarioError naming the file and key."""
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except OSError as exc:
+        raise ScenarioError(f"{path}: cannot read: {exc.strerror}") from None
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ScenarioError(f"{path}: not valid TOML: {exc}") from None
+    return from_dict(data, str(path))
+
+
+BUILTIN_DIR = Path(__file__).parent / "scenarios"
+
+
+def builtin_names() -> list[str]:
+    return sorted(p.stem for p in BUILTIN_DIR.glob("*.toml"))
+
+
+def resolve(name_or_path: str) -> Scenario:
+    """A built-in scenario by name, or a TOML file by path."""
+    if name_or_path in builtin_names():
+        return load(BUILTIN_DIR / f"{name_or_path}.toml")
+    p = Path(name_or_path)
+    if p.suffix == ".toml" or p.exists():
+        return load(p)
+    raise ScenarioError(f"{name_or_path}: no such built-in scenario ({', '.join(builtin_names())}) or file")
