@@ -1,0 +1,62 @@
+"""Benchmark: fly the paper's roll on the truth model and time each controller stage.
+
+Prints, per controller step, median / p95 / max of linearize (incl. discretization),
+LQ, limiter and total in ms, how many steps needed the LP and the LP solve time when
+active. Speed is measured here, never asserted in tests.
+"""
+
+from __future__ import annotations
+
+import functools
+import platform
+
+import numpy as np
+
+from aircraft.extraction import extract
+from aircraft.trim import trim_level_turn
+from aircraft.truth_plant import TruthModelPlant
+from controller.law import PilotCommand, RecedingHorizonController
+from harness import scenario as scen
+from harness.run import DT_S, controller_settings
+
+
+def run_bench(repeats: int = 3) -> dict:
+    s = scen.resolve("vv-roll-rudder-failure")
+    trim = trim_level_turn(s.condition)
+    src = functools.lru_cache(maxsize=None)(lambda r, a: extract(trim, r, a))
+    stages = {"linearize": [], "lq": [], "limiter": [], "total": []}
+    lp_active, lp_ms = 0, []
+    for _ in range(repeats):
+        plant = TruthModelPlant(src)
+        state = plant.reset(trim)
+        ctl = RecedingHorizonController(controller_settings(s), src)
+        beta0 = state.beta_rad
+        ctl.reset(PilotCommand(state.p_stab_rad_s, state.alpha_stab_rad, beta0))
+        for k in range(int(round(s.duration_s / DT_S))):
+            t = k * DT_S
+            if abs(t - s.failures[0].t_s) < 1e-9:
+                plant.apply_failure("rudder", s.failures[0].fraction)
+                ctl.notify_failure(t, s.failures[0].fraction, 1.0)
+            step = ctl.step(state, PilotCommand(*s.pilot(t, beta0)))
+            for key in stages:
+                stages[key].append(step.timings_ms[key])
+            if step.limiter.status not in ("inactive", "disabled"):
+                lp_active += 1
+                lp_ms.append(step.timings_ms["lp_solve"])
+            state = plant.step(step.command, DT_S)
+    n = len(stages["total"])
+    print(f"vvroll bench: {s.name} on the truth model, {repeats} x {n // repeats} controller steps "
+          f"({platform.processor() or platform.machine()}, python {platform.python_version()})")
+    print(f"{'stage':12s} {'median ms':>10s} {'p95 ms':>10s} {'max ms':>10s}")
+    out = {}
+    for key, vals in stages.items():
+        v = np.array(vals)
+        out[key] = (float(np.median(v)), float(np.percentile(v, 95)), float(v.max()))
+        print(f"{key:12s} {out[key][0]:10.3f} {out[key][1]:10.3f} {out[key][2]:10.3f}")
+    print(f"LP needed on {lp_active} of {n} steps ({100.0 * lp_active / n:.1f} %)")
+    if lp_ms:
+        v = np.array(lp_ms)
+        print(f"LP solve when active: median {np.median(v):.3f} ms, p95 {np.percentile(v, 95):.3f} ms, "
+              f"max {v.max():.3f} ms")
+    print(f"frame budget 10 ms: worst total uses {100.0 * out['total'][2] / 10.0:.0f} %")
+    return out

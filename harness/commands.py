@@ -1,0 +1,225 @@
+"""CLI commands of the harness: list, fly, validate, report, bench."""
+
+from __future__ import annotations
+
+import dataclasses
+import sys
+from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures.process import BrokenProcessPool
+from pathlib import Path
+
+from harness import scenario as scen
+
+PAPER_SCENARIOS = ("vv-roll-rudder-failure", "alpha-pulse", "beta-pulse")
+ABLATION_SUFFIX = "-no-limiter"
+
+
+def _user_error(msg):
+    from harness.cli import UserError
+    return UserError(msg)
+
+
+def _resolve(name: str) -> scen.Scenario:
+    try:
+        return scen.resolve(name)
+    except scen.ScenarioError as exc:
+        raise _user_error(str(exc)) from None
+
+
+def _progress(plant, t, total):
+    print(f"  [{plant}] t = {t:4.1f} / {total:.1f} s", file=sys.stderr, flush=True)
+
+
+def _print_claims(result) -> None:
+    print(f"{result.scenario} on {result.plant}: {result.message}  ({result.out_dir})")
+    for c in result.claims:
+        mark = "PASS" if c.passed else "FAIL"
+        print(f"  {mark}  {c.figure:8s} {c.description:58s} {c.value:10.4f} {c.unit:6s} {c.op} {c.threshold:g}")
+
+
+def _apply_flags(s: scen.Scenario, args) -> scen.Scenario:
+    cond = {key: getattr(args, key) for key in ("altitude_ft", "mach", "bank_deg") if getattr(args, key) is not None}
+    if not (cond or args.failure or args.no_limiter or args.duration is not None):
+        return s
+    raw = _scenario_to_raw(s)
+    if args.duration is not None:
+        raw["duration_s"] = args.duration
+    if cond:
+        raw["condition"] = {**raw.get("condition", {}), **cond}
+        if "bank_deg" in cond:
+            raw["condition"].pop("load_factor_g", None)
+    if args.no_limiter:
+        raw.setdefault("controller", {})["limiter"] = False
+    for spec in args.failure or []:
+        try:
+            surface, rest = spec.split("=", 1)
+            fraction, t = rest.split("@", 1)
+            raw.setdefault("failures", []).append({"surface": surface, "fraction": float(fraction), "t_s": float(t)})
+        except ValueError:
+            raise _user_error(f"--failure {spec!r}: expected SURFACE=FRACTION@T_S, e.g. rudder=0.5@1.0") from None
+    try:
+        return scen.from_dict(raw, s.source + " (with command-line overrides)")
+    except scen.ScenarioError as exc:
+        raise _user_error(str(exc)) from None
+
+
+def _element_raw(e: scen.Element) -> dict:
+    keys = scen.ELEMENT_KEYS[e.kind]
+    out = {"kind": e.kind}
+    for k in keys:
+        v = getattr(e, k)
+        out[k] = [list(p) for p in v] if k == "points" else v
+    return out
+
+
+def _scenario_to_raw(s: scen.Scenario) -> dict:
+    """Back to the TOML-shaped dict (so overrides go through the same validation)."""
+    cond = {"altitude_ft": s.condition.altitude_ft, "mach": s.condition.mach}
+    if s.condition.load_factor_g is not None:
+        cond["load_factor_g"] = s.condition.load_factor_g
+    else:
+        cond["bank_deg"] = s.condition.bank_deg
+    raw = {"name": s.name, "description": s.description, "duration_s": s.duration_s, "condition": cond,
+           "commands": {ch: [_element_raw(e) for e in getattr(s, ch)] for ch in scen.CHANNELS},
+           "failures": [dataclasses.asdict(f) for f in s.failures],
+           "controller": {"limiter": s.controller.limiter, "failure_knowledge": s.controller.failure_knowledge,
+                          "failure_delay_s": s.controller.failure_delay_s, "weights": dict(s.controller.weights)},
+           "plants": list(s.plants), "seed": s.seed}
+    if s.claims:
+        raw["claims"] = s.claims
+    return raw
+
+
+def without_limiter(s: scen.Scenario) -> scen.Scenario:
+    raw = _scenario_to_raw(s)
+    raw["name"] = s.name + ABLATION_SUFFIX
+    raw["controller"]["limiter"] = False
+    return scen.from_dict(raw, s.source + " (limiter off)")
+
+
+def cmd_list(args) -> int:
+    for name in scen.builtin_names():
+        s = scen.resolve(name)
+        print(f"{name:26s} {s.duration_s:4.1f} s  {s.description.splitlines()[0] if s.description else ''}")
+    return 0
+
+
+def _run_one(job):
+    """Worker entry point: (scenario, plant, out_dir) -> RunResult."""
+    from harness.run import run_scenario
+    s, plant, out = job
+    return run_scenario(s, plant, out)
+
+
+def _run_jobs(jobs, workers: int):
+    """Run jobs in worker processes so that one JSBSim abort cannot take the harness down."""
+    from harness.run import RunResult
+    results = []
+    with ProcessPoolExecutor(max_workers=workers) as pool:
+        futures = [(job, pool.submit(_run_one, job)) for job in jobs]
+        for job, fut in futures:
+            s, plant, out = job
+            try:
+                results.append(fut.result())
+            except BrokenProcessPool:
+                results.append(RunResult(s.name, plant, "error", "worker process died (JSBSim abort?)", str(out), (), 0.0))
+            except Exception as exc:  # a bug, not a user mistake: keep going, report it
+                results.append(RunResult(s.name, plant, "error", f"{type(exc).__name__}: {exc}", str(out), (), 0.0))
+    return results
+
+
+def cmd_fly(args) -> int:
+    from harness.run import run_scenario
+    s = _apply_flags(_resolve(args.scenario), args)
+    plants = list(s.plants) if args.plant is None else (list(scen.PLANTS) if args.plant == "both" else [args.plant])
+    out = Path(args.out) if args.out else Path("runs") / s.name
+    failed = False
+    for plant in plants:
+        print(f"flying {s.name} on {plant} ...", file=sys.stderr)
+        try:
+            result = run_scenario(s, plant, out / plant, progress=_progress)
+        except KeyboardInterrupt as exc:
+            print(f"{s.name} on {plant}: {exc}; partial results kept in {out / plant}", file=sys.stderr)
+            return 130
+        _print_claims(result)
+        failed |= result.status != "completed" or any(not c.passed for c in result.claims)
+    return 1 if (args.strict and failed) else 0
+
+
+def cmd_validate(args) -> int:
+    from harness import metrics
+    out = Path(args.out)
+    jobs = []
+    for name in PAPER_SCENARIOS:
+        s = scen.resolve(name)
+        for plant in scen.PLANTS:
+            jobs.append((s, plant, out / "runs" / name / plant))
+    roll = scen.resolve(PAPER_SCENARIOS[0])
+    ablation = without_limiter(roll)
+    for plant in scen.PLANTS:
+        jobs.append((ablation, plant, out / "runs" / ablation.name / plant))
+    print(f"validating: {len(jobs)} runs into {out}/runs ...", file=sys.stderr)
+    results = _run_jobs(jobs, workers=args.workers)
+    for r in results:
+        if r.scenario.endswith(ABLATION_SUFFIX):
+            claim = metrics.LIMITER_MATTERS.judge(metrics.read_history(r.out_dir)) if r.status != "error" else None
+            print(f"{r.scenario} on {r.plant}: {r.message}")
+            if claim:
+                print(f"  {'PASS' if claim.passed else 'FAIL'}  {claim.description}: {claim.value:.3f} rad/s "
+                      f"{claim.op} {claim.threshold}")
+        else:
+            _print_claims(r)
+    from reports.build import build_report
+    html, pdf = build_report([Path(r.out_dir) for r in results], out / "report")
+    print(f"report: {html}\n        {pdf}")
+    return 0
+
+
+def cmd_report(args) -> int:
+    from reports.build import ReportInputError, build_report
+    try:
+        html, pdf = build_report([Path(p) for p in args.run_dirs], Path(args.out))
+    except ReportInputError as exc:
+        raise _user_error(str(exc)) from None
+    print(f"report: {html}\n        {pdf}")
+    return 0
+
+
+def cmd_bench(args) -> int:
+    from harness.bench import run_bench
+    run_bench(args.steps_repeat)
+    return 0
+
+
+def register(sub, parser_class, add_condition_flags) -> None:
+    p = sub.add_parser("list", help="list the built-in scenarios")
+    p.set_defaults(func=cmd_list)
+
+    p = sub.add_parser("fly", help="fly a built-in scenario or a TOML scenario file")
+    p.add_argument("scenario", help="built-in name (see `vvroll list`) or path to a .toml file")
+    p.add_argument("--plant", choices=["truth", "jsbsim", "both"], default=None,
+                   help="plant(s) to fly (default: the scenario's, normally both)")
+    p.add_argument("--out", default=None, help="output folder (default runs/<scenario>)")
+    p.add_argument("--failure", action="append", metavar="SURFACE=FRACTION@T_S",
+                   help="add a failure, e.g. rudder=0.5@1.0 (repeatable)")
+    p.add_argument("--no-limiter", action="store_true", help="fly without the LP command limiter")
+    p.add_argument("--duration", type=float, default=None, help="override the duration (s)")
+    p.add_argument("--altitude-ft", type=float, default=None, help="override the trim altitude (ft)")
+    p.add_argument("--mach", type=float, default=None, help="override the trim Mach number")
+    p.add_argument("--bank-deg", type=float, default=None, help="override the trim bank angle (deg)")
+    p.add_argument("--strict", action="store_true", help="exit 1 if any claim fails or a run does not complete")
+    p.set_defaults(func=cmd_fly)
+
+    p = sub.add_parser("validate", help="the main job: the paper's scenarios on both plants, then the report")
+    p.add_argument("--out", default="validation", help="output folder (default ./validation)")
+    p.add_argument("--workers", type=int, default=2, help="worker processes (default 2)")
+    p.set_defaults(func=cmd_validate)
+
+    p = sub.add_parser("report", help="build the HTML/PDF report from existing run folders")
+    p.add_argument("run_dirs", nargs="+", help="run folders (each holds run.json and history.csv)")
+    p.add_argument("--out", default="report", help="output folder (default ./report)")
+    p.set_defaults(func=cmd_report)
+
+    p = sub.add_parser("bench", help="time the control law on the paper's roll (truth model)")
+    p.add_argument("--steps-repeat", type=int, default=3, help="how many times to fly the roll (default 3)")
+    p.set_defaults(func=cmd_bench)

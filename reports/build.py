@@ -1,0 +1,296 @@
+"""Build the validation report from run folders (reads results; never runs physics).
+
+Data model (plain dicts and tuples built here) -> Jinja2 template -> one self-contained
+HTML file (figures as data: URIs), and a PDF of the same figures and tables made with
+matplotlib's PDF backend. Figures use the Agg backend on explicit Figure objects.
+Angles are wrapped before differencing (NASA 6-DoF check-case practice).
+"""
+
+from __future__ import annotations
+
+import base64
+import datetime as dt
+import io
+import json
+import math
+import platform
+from pathlib import Path
+
+import jinja2
+import numpy as np
+import pandas as pd
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.backends.backend_pdf import PdfPages
+from matplotlib.figure import Figure
+
+PLANT_STYLE = {"truth": {"color": "tab:blue", "ls": "-"}, "jsbsim": {"color": "tab:red", "ls": "--"}}
+ABLATION_SUFFIX = "-no-limiter"
+
+
+class ReportInputError(ValueError):
+    """A folder given to the report is not a run folder."""
+
+
+def load_run(path: Path) -> dict:
+    run_json = path / "run.json"
+    if not run_json.exists():
+        raise ReportInputError(f"{path}: not a run folder (no run.json)")
+    info = json.loads(run_json.read_text())
+    hist = path / "history.csv"
+    df = pd.read_csv(hist) if hist.exists() and hist.stat().st_size else pd.DataFrame()
+    metrics = json.loads((path / "metrics.json").read_text()) if (path / "metrics.json").exists() else {}
+    return {"path": path, "info": info, "df": df, "metrics": metrics,
+            "scenario": info["scenario"]["name"], "plant": info["plant"]}
+
+
+def _png(fig: Figure) -> str:
+    buf = io.BytesIO()
+    FigureCanvasAgg(fig)
+    fig.savefig(buf, format="png", dpi=90, metadata={"Software": None})
+    return base64.b64encode(buf.getvalue()).decode("ascii")
+
+
+def _overlay(runs: list[dict], panels: list[tuple], title: str) -> Figure:
+    """panels: (ylabel, [(column, label, own_style?)], hlines)."""
+    fig = Figure(figsize=(10, 2.3 * len(panels)))
+    axes = fig.subplots(len(panels), 1, sharex=True, squeeze=False)[:, 0]
+    for ax, (ylabel, columns, hlines) in zip(axes, panels):
+        for run in runs:
+            df, st = run["df"], PLANT_STYLE.get(run["plant"], {})
+            if df.empty:
+                continue
+            for j, (col, label) in enumerate(columns):
+                style = dict(st) if j == 0 else {"color": st.get("color"), "ls": [":", "-.", (0, (1, 3))][(j - 1) % 3],
+                                                  "alpha": 0.8}
+                ax.plot(df.t_s, df[col], lw=1.2, label=f"{label} ({run['plant']})", **style)
+        for h in hlines:
+            ax.axhline(h, color="k", lw=0.8, ls="--")
+        ax.set_ylabel(ylabel)
+        ax.grid(True, alpha=0.3)
+        ax.legend(fontsize=7, loc="best", ncol=2)
+    axes[-1].set_xlabel("time t (s)")
+    axes[0].set_title(title)
+    fig.tight_layout()
+    return fig
+
+
+def _diff_series(a: pd.DataFrame, b: pd.DataFrame, col: str) -> tuple[np.ndarray, np.ndarray]:
+    n = min(len(a), len(b))
+    t = a.t_s.values[:n]
+    d = b[col].values[:n] - a[col].values[:n]
+    if col.endswith("_deg") and col.startswith("phi"):
+        d = (d + 180.0) % 360.0 - 180.0
+    return t, d
+
+
+DIFF_CHANNELS = [("phi_deg", "bank phi (deg)"), ("p_stab_rad_s", "P stab (rad/s)"), ("q_rad_s", "Q (rad/s)"),
+                 ("r_stab_rad_s", "R stab (rad/s)"), ("alpha_stab_deg", "alpha stab (deg)"), ("beta_deg", "beta (deg)")]
+
+
+def _difference_figure(truth: dict, jsb: dict, name: str) -> Figure:
+    fig = Figure(figsize=(10, 6))
+    axes = fig.subplots(3, 2, sharex=True).ravel()
+    for ax, (col, label) in zip(axes, DIFF_CHANNELS):
+        t, d = _diff_series(truth["df"], jsb["df"], col)
+        ax.plot(t, d, color="k", lw=1.0)
+        ax.set_ylabel(label, fontsize=8)
+        ax.grid(True, alpha=0.3)
+    for ax in axes[-2:]:
+        ax.set_xlabel("time t (s)")
+    fig.suptitle(f"{name}: JSBSim − truth (angles wrapped)")
+    fig.tight_layout()
+    return fig
+
+
+def _agreement(truth: dict, jsb: dict) -> list[tuple]:
+    rows = []
+    for col, label in DIFF_CHANNELS:
+        t, d = _diff_series(truth["df"], jsb["df"], col)
+        if len(d) == 0:
+            continue
+        i = int(np.argmax(np.abs(d)))
+        rows.append((label, f"{math.sqrt(float(np.mean(d * d))):.4g}", f"{abs(d[i]):.4g}", f"{t[i]:.2f}"))
+    return rows
+
+
+def _scenario_figures(name: str, runs: list[dict]) -> list[tuple[str, Figure]]:
+    kind = runs[0]["info"]["scenario"].get("claims")
+    rates = ("surface rate (rad/s)", [("de_rate_rad_s", "de rate"), ("da_rate_rad_s", "da rate"),
+                                      ("dr_rate_rad_s", "dr rate")], [1.0, -1.0])
+    eps = ("LP relaxation eps", [("eps_p", "eps_P (rad/s)"), ("eps_alpha", "eps_alpha (rad)"),
+                                 ("eps_beta", "eps_beta (rad)")], [])
+    figs = []
+    if kind == "roll" or kind is None:
+        figs.append(("Fig. 2: roll-rate tracking: pilot, prefiltered, LP-relaxed reference and P", _overlay(runs, [
+            ("P stab (rad/s)", [("p_stab_rad_s", "P"), ("p_pilot_rad_s", "pilot"), ("p_prefilt_rad_s", "prefiltered"),
+                                ("p_ref_rad_s", "relaxed ref")], [])], f"{name}: roll rate")))
+        figs.append(("Fig. 3: alpha and beta", _overlay(runs, [
+            ("alpha stab (deg)", [("alpha_stab_deg", "alpha"), ("alpha_ref_deg", "ref")], []),
+            ("beta (deg)", [("beta_deg", "beta"), ("beta_ref_deg", "ref")], [])], f"{name}: aerodynamic angles")))
+        figs.append(("Fig. 4: bank angle", _overlay(runs, [("phi stab (deg)", [("phi_deg", "phi")], [72.0, -72.0])],
+                                                       f"{name}: bank angle")))
+        figs.append(("Fig. 5: pitch and yaw rates", _overlay(runs, [
+            ("Q (rad/s)", [("q_rad_s", "Q")], []), ("R stab (rad/s)", [("r_stab_rad_s", "R")], [])],
+            f"{name}: angular rates")))
+    else:
+        axis = "alpha" if kind == "alpha_pulse" else "beta"
+        col = "alpha_stab_deg" if axis == "alpha" else "beta_deg"
+        figs.append((f"{axis} command tracking vs the handling-qualities model", _overlay(runs, [
+            (f"{axis} (deg)", [(col, axis), (f"{axis}_pilot_deg", "pilot"), (f"{axis}_hq_deg", "HQ model"),
+                               (f"{axis}_ref_deg", "relaxed ref")], []),
+            ("off-axis (deg)", [("beta_deg" if axis == "alpha" else "alpha_stab_deg", "off-axis angle")], [])],
+            f"{name}: {axis} tracking")))
+        figs.append(("angular rates", _overlay(runs, [
+            ("P stab (rad/s)", [("p_stab_rad_s", "P")], []), ("R stab (rad/s)", [("r_stab_rad_s", "R")], []),
+            ("Q (rad/s)", [("q_rad_s", "Q")], [])], f"{name}: angular rates")))
+    figs.append(("surface deflection rates with the +/-1 rad/s limit; LP relaxation", _overlay(runs, [rates, eps],
+                                                                                            f"{name}: rates and LP")))
+    by_plant = {r["plant"]: r for r in runs}
+    if "truth" in by_plant and "jsbsim" in by_plant:
+        figs.append(("difference plots, JSBSim − truth", _difference_figure(by_plant["truth"], by_plant["jsbsim"], name)))
+    return figs
+
+
+def _fmt(v, spec=".4g") -> str:
+    try:
+        return format(float(v), spec)
+    except (TypeError, ValueError):
+        return str(v)
+
+
+def build_report(run_dirs: list[Path], out_dir: Path, generated: str | None = None) -> tuple[Path, Path]:
+    """Write report.html and report.pdf into out_dir; return their paths."""
+    if not run_dirs:
+        raise ReportInputError("no run folders given")
+    runs = [load_run(Path(p)) for p in run_dirs]
+    out_dir.mkdir(parents=True, exist_ok=True)
+    generated = generated or dt.datetime.now().strftime("%Y-%m-%d %H:%M")
+    plants = sorted({r["plant"] for r in runs}, key=lambda p: ["truth", "jsbsim"].index(p) if p in ("truth", "jsbsim") else 9)
+    first = runs[0]["info"]
+    ver = first["versions"]
+    provenance = [("vvroll", ver.get("vvroll")), ("git commit", ver.get("git_commit")), ("jsbsim", ver.get("jsbsim")),
+                  ("cvxpy", ver.get("cvxpy")), ("numpy", ver.get("numpy")),
+                  ("machine", f"{platform.machine()}, {platform.system()}, python {platform.python_version()}")]
+
+    run_rows = [{"scenario": r["scenario"], "plant": r["plant"], "status": r["info"].get("status"),
+                 "message": r["info"].get("message", r["info"].get("status")),
+                 "wall": _fmt(r["info"].get("wall_s", float("nan")), ".2f"), "source": r["info"]["scenario"]["source"]}
+                for r in runs]
+
+    verdicts = []
+    scen_names = []
+    for r in runs:
+        if r["scenario"] not in scen_names:
+            scen_names.append(r["scenario"])
+    for name in scen_names:
+        group = {r["plant"]: r for r in runs if r["scenario"] == name}
+        ids = []
+        for r in group.values():
+            for c in r["metrics"].get("claims", []):
+                if c["claim_id"] not in [i["claim_id"] for i in ids]:
+                    ids.append(c)
+        for c in ids:
+            cells = []
+            for p in plants:
+                found = next((x for x in group.get(p, {"metrics": {}})["metrics"].get("claims", [])
+                              if x["claim_id"] == c["claim_id"]), None) if p in group else None
+                if found is None:
+                    cells.append({"value": "—", "verdict": "not run", "css": "warn"})
+                else:
+                    status = group[p]["info"].get("status")
+                    verdict = ("PASS" if found["passed"] else "FAIL") + ("" if status == "completed" else f" ({status})")
+                    cells.append({"value": _fmt(found["value"]), "verdict": verdict,
+                                  "css": "pass" if found["passed"] else "fail"})
+            verdicts.append({"scenario": name, "claim_id": c["claim_id"], "figure": c["figure"],
+                             "description": c["description"], "cells": cells, "op": c["op"],
+                             "threshold": c["threshold"], "unit": c["unit"]})
+    # the ablation claim: the limiter must matter
+    ablations = [r for r in runs if r["scenario"].endswith(ABLATION_SUFFIX)]
+    if ablations:
+        cells = []
+        for p in plants:
+            r = next((a for a in ablations if a["plant"] == p), None)
+            if r is None or r["df"].empty:
+                cells.append({"value": "—", "verdict": "not run", "css": "warn"})
+                continue
+            peak = float(np.max(np.abs(r["df"][["de_rate_rad_s", "da_rate_rad_s", "dr_rate_rad_s"]].values)))
+            cells.append({"value": _fmt(peak), "verdict": "PASS" if peak >= 1.0 else "FAIL",
+                          "css": "pass" if peak >= 1.0 else "fail"})
+        verdicts.append({"scenario": ablations[0]["scenario"], "claim_id": "limiter_matters", "figure": "Fig. 6",
+                         "description": "same roll without the limiter exceeds 1 rad/s somewhere", "cells": cells,
+                         "op": ">=", "threshold": 1.0, "unit": "rad/s"})
+
+    trim_rows = []
+    trim_by_plant = {r["plant"]: r["info"] for r in runs if not r["scenario"].endswith(ABLATION_SUFFIX)}
+    keys = [("altitude (ft)", lambda i: i["trim"]["condition"]["altitude_ft"]),
+            ("Mach", lambda i: i["trim"]["condition"]["mach"]),
+            ("bank phi_stab (deg)", lambda i: math.degrees(i["initial_state"]["phi_stab_rad"])),
+            ("alpha body at trim (deg)", lambda i: math.degrees(i["trim"]["alpha_body_rad"])),
+            ("beta0 (deg)", lambda i: math.degrees(i["initial_state"]["beta_rad"])),
+            ("elevator (deg)", lambda i: math.degrees(i["initial_state"]["elevator_rad"])),
+            ("aileron (deg)", lambda i: math.degrees(i["initial_state"]["aileron_rad"])),
+            ("rudder (deg)", lambda i: math.degrees(i["initial_state"]["rudder_rad"])),
+            ("Q0 (rad/s)", lambda i: i["initial_state"]["q_stab_rad_s"]),
+            ("R0 (rad/s)", lambda i: i["initial_state"]["r_stab_rad_s"]),
+            ("load factor (g)", lambda i: i["initial_state"]["nz_g"]),
+            ("qbar (psf)", lambda i: i["trim"]["qbar_psf"]),
+            ("throttle command", lambda i: i["trim"]["throttle_cmd_norm"])]
+    for label, fn in keys:
+        trim_rows.append([label] + [_fmt(fn(trim_by_plant[p]), ".5g") if p in trim_by_plant else "—" for p in plants])
+
+    ds = first["derivatives"]
+    derivatives = [(k, _fmt(v, ".6g"), ds["units"].get(k, "")) for k, v in sorted(ds["derivatives"].items())]
+    cs = first["controller_settings"]
+    settings = [(k, json.dumps(v)) for k, v in cs.items()]
+
+    scenarios = []
+    pdf_path = out_dir / "report.pdf"
+    with PdfPages(pdf_path, metadata={"CreationDate": None, "ModDate": None, "Creator": "vvroll"}) as pdf:
+        pdf.savefig(_text_page("vvroll validation report", [f"Generated: {generated}"] +
+                               [f"{k}: {v}" for k, v in provenance] + [""] +
+                               [f"{v['scenario']:28s} {v['claim_id']:32s} " +
+                                "  ".join(f"{c['verdict']:>8s} {c['value']:>9s}" for c in v["cells"]) +
+                                f"   {v['op']} {v['threshold']} {v['unit']}" for v in verdicts]))
+        pdf.savefig(_text_page("Trim and derivative set", [f"{'quantity':28s}" + "".join(f"{p:>14s}" for p in plants)] +
+                               [f"{row[0]:28s}" + "".join(f"{v:>14s}" for v in row[1:]) for row in trim_rows] + [""] +
+                               [f"{k:20s} {v:>14s} {u}" for k, v, u in derivatives]))
+        for name in scen_names:
+            group = [r for r in runs if r["scenario"] == name]
+            figs = _scenario_figures(name, group)
+            by_plant = {r["plant"]: r for r in group}
+            agreement = _agreement(by_plant["truth"], by_plant["jsbsim"]) \
+                if {"truth", "jsbsim"} <= set(by_plant) and not any(r["df"].empty for r in group) else []
+            scenarios.append({"name": name, "description": group[0]["info"]["scenario"].get("description", ""),
+                              "figures": [{"caption": c, "png": _png(f)} for c, f in figs], "agreement": agreement})
+            for _, f in figs:
+                pdf.savefig(f)
+
+    ablation_rows = []
+    roll_name = next((n for n in scen_names if n + ABLATION_SUFFIX in scen_names), None)
+    for r in runs:
+        if roll_name and r["scenario"] in (roll_name, roll_name + ABLATION_SUFFIX) and not r["df"].empty:
+            peaks = [_fmt(np.max(np.abs(r["df"][c].values)), ".3f") for c in ("de_rate_rad_s", "da_rate_rad_s", "dr_rate_rad_s")]
+            ablation_rows.append([r["plant"], "off" if r["scenario"].endswith(ABLATION_SUFFIX) else "on", *peaks])
+    timing = []
+    for r in runs:
+        tm = r["metrics"].get("summary", {}).get("controller_ms", {})
+        for stage, st in tm.items():
+            timing.append([r["scenario"], r["plant"], stage, _fmt(st["median"], ".3f"), _fmt(st["p95"], ".3f"),
+                           _fmt(st["max"], ".3f")])
+
+    env = jinja2.Environment(loader=jinja2.PackageLoader("reports", "templates"), autoescape=True)
+    html = env.get_template("report.html").render(
+        generated=generated, provenance=provenance, runs=run_rows, plants=plants, verdicts=verdicts,
+        trim_rows=trim_rows, derivatives=derivatives, settings=settings, scenarios=scenarios,
+        ablation=ablation_rows, timing=timing)
+    html_path = out_dir / "report.html"
+    html_path.write_text(html, encoding="utf-8")
+    return html_path, pdf_path
+
+
+def _text_page(title: str, lines: list[str]) -> Figure:
+    fig = Figure(figsize=(11.7, 8.3))
+    FigureCanvasAgg(fig)
+    fig.text(0.03, 0.96, title, fontsize=14, weight="bold", va="top")
+    fig.text(0.03, 0.92, "\n".join(lines[:70]), fontsize=6.5, family="monospace", va="top")
+    return fig
