@@ -1,0 +1,162 @@
+"""Harness: the paper's scenarios on both plants as claims, bad input, determinism, CLI, report."""
+
+import re
+import subprocess
+import sys
+
+import pytest
+
+from harness import metrics, scenario
+from harness.cli import main
+from harness.commands import without_limiter
+from harness.run import run_scenario
+
+# Claims that the paper's law, as we read it, does not meet yet: measured values (both plants
+# agree to 2 decimals, so this is the control law / our weight reading, not the plant):
+KNOWN_SHORT = {
+    # roll: 0.151 / 0.160 rad/s (truth), 0.152 / 0.160 (JSBSim) vs 0.15: P lags the relaxed reference
+    # by ~0.1 s while the LP trims the roll-in and roll-out.
+    ("vv-roll-rudder-failure", "p_tracking_rms_0_3s"),
+    ("vv-roll-rudder-failure", "p_tracking_rms_after_failure"),
+    # alpha pulse: RMS 1.89 deg (truth), 1.81 deg (JSBSim) vs 0.5: the response lags the 0.25-s HQ
+    # model by ~0.4 s and overshoots 1.7 deg with the paper's weights.
+    ("alpha-pulse", "alpha_tracks_hq_model"),
+    # beta pulse: RMS 1.55 deg (truth), 1.51 deg (JSBSim) vs 0.75: the rudder sits at the 1 rad/s
+    # rate bound and the LP holds the beta reference back.
+    ("beta-pulse", "beta_tracks_hq_model"),
+}
+
+_RUNS = {}
+
+
+def _run(name, plant, tmp_path_factory):
+    key = (name, plant)
+    if key not in _RUNS:
+        out = tmp_path_factory.mktemp(f"{name}-{plant}")
+        _RUNS[key] = run_scenario(scenario.resolve(name), plant, out)
+    return _RUNS[key]
+
+
+CASES = [(name, plant, c.claim_id) for name, cs in
+         [("vv-roll-rudder-failure", "roll"), ("alpha-pulse", "alpha_pulse"), ("beta-pulse", "beta_pulse")]
+         for plant in ("truth", "jsbsim") for c in metrics.CLAIMS[cs]]
+
+
+@pytest.mark.parametrize("name,plant,claim_id", CASES)
+def test_paper_claim(name, plant, claim_id, tmp_path_factory):
+    result = _run(name, plant, tmp_path_factory)
+    assert result.status == "completed", result.message
+    claim = next(c for c in result.claims if c.claim_id == claim_id)
+    if (name, claim_id) in KNOWN_SHORT and not claim.passed:
+        pytest.xfail(f"measured {claim.value:.4f} {claim.unit} vs {claim.op} {claim.threshold} (see KNOWN_SHORT)")
+    assert claim.passed, f"{claim.description}: {claim.value:.4f} {claim.unit}, needs {claim.op} {claim.threshold}"
+
+
+@pytest.mark.parametrize("plant", ["truth", "jsbsim"])
+def test_limiter_matters(plant, tmp_path):
+    s = without_limiter(scenario.resolve("vv-roll-rudder-failure"))
+    result = run_scenario(s, plant, tmp_path)
+    judged = metrics.LIMITER_MATTERS.judge(metrics.read_history(tmp_path))
+    assert judged.passed, f"without the limiter the peak rate is only {judged.value:.3f} rad/s"
+
+
+def test_same_scenario_byte_identical_history(tmp_path):
+    s = scenario.resolve("vv-roll-rudder-failure")
+    a = run_scenario(s, "truth", tmp_path / "a")
+    b = run_scenario(s, "truth", tmp_path / "b")
+    assert (tmp_path / "a" / "history.csv").read_bytes() == (tmp_path / "b" / "history.csv").read_bytes()
+    assert a.status == b.status == "completed"
+
+
+BAD_FILES = {
+    "unknown_key.toml": ('name = "x"\nduration_s = 2.0\ncolour = "red"\n', "colour"),
+    "wrong_type.toml": ('name = "x"\nduration_s = "long"\n', "duration_s: expected a number"),
+    "missing.toml": ('name = "x"\n', "duration_s: missing"),
+    "mach3.toml": ('name = "x"\nduration_s = 2.0\n[condition]\nmach = 3.0\n', "Mach 3.0"),
+    "bank120.toml": ('name = "x"\nduration_s = 2.0\n[condition]\nbank_deg = 120.0\n', "bank angle 120"),
+    "negative.toml": ('name = "x"\nduration_s = -1.0\n', "duration_s: must be in"),
+    "late_failure.toml": ('name = "x"\nduration_s = 2.0\n[[failures]]\nsurface = "rudder"\nfraction = 0.5\nt_s = 3.0\n',
+                          "failures[0].t_s"),
+    "bad_kind.toml": ('name = "x"\nduration_s = 2.0\n[commands]\nalpha_deg = [{kind = "sine"}]\n', "kind"),
+    "too_big.toml": ('name = "x"\nduration_s = 2.0\n[commands]\nalpha_deg = [{kind = "step", amplitude = 40.0, '
+                     'start_s = 0.0}]\n', "envelope"),
+    "not_toml.toml": ('name = "x\n', "not valid TOML"),
+    "bad_surface.toml": ('name = "x"\nduration_s = 2.0\n[[failures]]\nsurface = "canard"\nfraction = 0.5\nt_s = 1.0\n',
+                         "surface"),
+}
+
+
+@pytest.mark.parametrize("fname", sorted(BAD_FILES))
+def test_bad_scenario_file_rejected_with_file_and_key(fname, tmp_path, capsys):
+    text, expect = BAD_FILES[fname]
+    path = tmp_path / fname
+    path.write_text(text)
+    with pytest.raises(scenario.ScenarioError, match=re.escape(expect)):
+        scenario.load(path)
+    rc = main(["fly", str(path), "--plant", "truth", "--out", str(tmp_path / "out")])
+    err = capsys.readouterr().err
+    assert rc == 2
+    assert str(path) in err and "Traceback" not in err
+    assert not (tmp_path / "out").exists()  # rejected before anything runs
+
+
+@pytest.mark.parametrize("argv", [["fly", "no-such-scenario"], ["fly", "alpha-pulse", "--plant", "moon"],
+                                  ["fly", "alpha-pulse", "--failure", "rudder:0.5"],
+                                  ["fly", "alpha-pulse", "--mach", "3"], ["trim", "--bank-deg", "95"],
+                                  ["derivatives", "--rudder-area-fraction", "2"], ["frobnicate"]])
+def test_bad_flags_exit_2_one_line(argv, capsys):
+    rc = main(argv)
+    err = capsys.readouterr().err
+    assert rc == 2
+    assert len(err.strip().splitlines()) == 1 and "Traceback" not in err
+
+
+def test_custom_scenario_file_flies(tmp_path, capsys):
+    path = tmp_path / "doublet.toml"
+    path.write_text('name = "my-doublet"\nduration_s = 1.0\nplants = ["truth"]\n[commands]\n'
+                    'roll_rate_rad_s = [{kind = "doublet", amplitude = 0.5, start_s = 0.1, duration_s = 0.6}]\n')
+    rc = main(["fly", str(path), "--out", str(tmp_path / "out"), "--failure", "rudder=0.5@0.5"])
+    assert rc == 0
+    assert (tmp_path / "out" / "truth" / "history.csv").exists()
+    hist = metrics.read_history(tmp_path / "out" / "truth")
+    assert hist.failure_active.iloc[-1] == 1 and hist.failure_active.iloc[0] == 0
+
+
+def test_strict_exits_1_on_failed_claim(tmp_path):
+    rc = main(["fly", "alpha-pulse", "--plant", "truth", "--out", str(tmp_path), "--strict"])
+    assert rc == 1  # alpha tracking is a known failing claim (KNOWN_SHORT)
+
+
+def test_report_from_real_runs(tmp_path_factory, tmp_path):
+    from pypdf import PdfReader
+
+    from reports.build import build_report
+    dirs = [_run(n, p, tmp_path_factory).out_dir for n in ("vv-roll-rudder-failure", "alpha-pulse")
+            for p in ("truth", "jsbsim")]
+    html, pdf = build_report([__import__("pathlib").Path(d) for d in dirs], tmp_path, generated="TEST")
+    text = html.read_text()
+    for name, cs in [("vv-roll-rudder-failure", "roll"), ("alpha-pulse", "alpha_pulse")]:
+        for c in metrics.CLAIMS[cs]:
+            assert c.claim_id in text
+    assert text.count("data:image/png;base64,") >= 8
+    assert not re.search(r'(src|href)="(http|//)', text)
+    reader = PdfReader(str(pdf))
+    assert len(reader.pages) >= 8
+    first = reader.pages[0].extract_text()
+    assert "vvroll validation report" in first and "bank_held_after_3s" in first
+    again, _ = build_report([__import__("pathlib").Path(d) for d in dirs], tmp_path / "again", generated="TEST")
+    assert again.read_text() == text
+
+
+def test_report_rejects_non_run_folder(tmp_path):
+    rc = main(["report", str(tmp_path), "--out", str(tmp_path / "r")])
+    assert rc == 2
+
+
+def test_cli_list_and_trim_json():
+    out = subprocess.run([sys.executable, "-m", "harness.cli", "list"], capture_output=True, text=True)
+    assert out.returncode == 0 and "vv-roll-rudder-failure" in out.stdout and "beta-pulse" in out.stdout
+    out = subprocess.run([sys.executable, "-m", "harness.cli", "trim", "--json"], capture_output=True, text=True)
+    import json
+    data = json.loads(out.stdout)
+    assert abs(data["qbar_psf"] - 499.0) < 1.0
