@@ -112,17 +112,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true", help="machine-readable JSON")
     p.set_defaults(func=cmd_derivatives)
 
-    _register_later_commands(sub)
-    return parser
-
-
-def _register_later_commands(sub) -> None:
-    """Harness and report commands (defined in harness.commands)."""
-    try:
-        from harness import commands
-    except ImportError:
-        return
+    from harness import commands  # list, fly, validate, report, bench
     commands.register(sub, _Parser, _add_condition_flags)
+    return parser
 
 
 def main(argv=None) -> int:

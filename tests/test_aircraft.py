@@ -23,8 +23,7 @@ def test_trim_residuals_and_turn_kinematics(trim):
     assert max(abs(v) for v in trim.residuals) < 1e-6
     phi = math.radians(72.0)
     assert trim.nz_g == pytest.approx(1.0 / math.cos(phi), rel=0.01)
-    assert trim.turn_rate_rad_s == pytest.approx(trim.body_g_check if hasattr(trim, "body_g_check") else
-                                                 32.168 * math.tan(phi) / trim.vt_fps, rel=1e-3)
+    assert trim.turn_rate_rad_s == pytest.approx(32.168 * math.tan(phi) / trim.vt_fps, rel=1e-3)
     p, q, r = trim.rates_stab_rad_s
     # steady level turn: theta_dot = Q cos(phi) - R sin(phi) = 0
     assert abs(q * math.cos(trim.phi_stab_rad) - r * math.sin(trim.phi_stab_rad)) < 1e-4
