@@ -9,7 +9,7 @@ import pytest
 from aircraft import damage, frames, jsbsim_fdm, reduced_model
 from aircraft.condition import EnvelopeError, FlightCondition, SurfaceCommand
 from aircraft.derivatives import DerivativeSet
-from aircraft.extraction import extract, stab_body_state
+from aircraft.extraction import stab_body_state
 from aircraft.jsbsim_plant import JSBSimPlant
 from aircraft.trim import TrimError, trim_level_turn
 from aircraft.truth_plant import TruthModelPlant

@@ -10,7 +10,6 @@ from scipy.optimize import linprog
 from scipy.signal import cont2discrete
 
 from aircraft import reduced_model
-from aircraft.condition import SurfaceCommand
 from aircraft.truth_plant import TruthModelPlant
 from controller.design_model import continuous_augmented, discretize
 from controller.law import PilotCommand, RecedingHorizonController

@@ -56,6 +56,7 @@ def test_paper_claim(name, plant, claim_id, tmp_path_factory):
 def test_limiter_matters(plant, tmp_path):
     s = without_limiter(scenario.resolve("vv-roll-rudder-failure"))
     result = run_scenario(s, plant, tmp_path)
+    assert result.status == "completed", result.message
     judged = metrics.LIMITER_MATTERS.judge(metrics.read_history(tmp_path))
     assert judged.passed, f"without the limiter the peak rate is only {judged.value:.3f} rad/s"
 
