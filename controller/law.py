@@ -117,11 +117,20 @@ class RecedingHorizonController:
                         self.alpha_filter.step(pilot.alpha_stab_rad, s.dt_s),
                         self.beta_filter.step(pilot.beta_rad, s.dt_s)])
 
+        if s.reference_preview:
+            n = s.horizon_steps - 1
+            later = np.column_stack([self.roll_filter.preview(pilot.p_rad_s, n, s.dt_s),
+                                     self.alpha_filter.preview(pilot.alpha_stab_rad, n, s.dt_s),
+                                     self.beta_filter.preview(pilot.beta_rad, n, s.dt_s)])
+            ref_horizon = np.vstack([ref, later])
+        else:
+            ref_horizon = ref
+
         lin = linearize(self.derivatives, x_fast, state.theta_stab_rad, state.phi_stab_rad)
         model = discretize(lin, s.actuator_tau_s, s.dt_s)
         t1 = time.perf_counter()
         xi0 = np.concatenate([x_fast, state.surfaces_rad])
-        horizon = self.lq.solve(model, lin, xi0, self.z, ref, roll_stick=abs(pilot.p_rad_s) > 0.0)
+        horizon = self.lq.solve(model, lin, xi0, self.z, ref_horizon, roll_stick=abs(pilot.p_rad_s) > 0.0)
         t2 = time.perf_counter()
         if s.limiter.enabled:
             lim = self.limiter.solve(horizon.rates_rad_s.reshape(-1), horizon.drates_dr, ref, state.t_s)

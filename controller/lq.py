@@ -1,10 +1,10 @@
 """Receding-horizon LQ tracking with integral action (paper Sec. IV B, D).
 
-Over k = 1..N, with xi the 8-state design model, z the integrators and r the
-reference held constant over the horizon, minimize
+Over k = 1..N, with xi the 8-state design model, z the integrators and r_k the
+reference (held constant, or the prefilters' preview for a held pilot input), minimize
 
-    J = sum_k  (r - C xi_k)' Q_t (r - C xi_k)            tracking of P, alpha, beta
-             + z_k' Q_I z_k,   z_k = z_0 + dt sum_{i<=k} (r - C xi_i)   integrals (rad, rad s)
+    J = sum_k  (r_k - C xi_k)' Q_t (r_k - C xi_k)        tracking of P, alpha, beta
+             + z_k' Q_I z_k,   z_k = z_0 + dt sum_{i<=k} (r_i - C xi_i)   integrals (rad, rad s)
              + a_k' Q_a a_k,   a_k = [A B] xi_k + c      (P, Q, R)_dot, alpha_dot, beta_dot
                                  (times dt, i.e. the change per step, in the default "per_step" form)
              + (delta_k - delta_{k-1})' R (delta_k - delta_{k-1})   actuator increments
@@ -84,14 +84,18 @@ class HorizonLQ:
         self.p_d = self.wd[:, None] * np.kron(eye_n - np.eye(n, k=-1), s)
         self.shift = np.kron(np.eye(n, k=-1), s)  # Xi -> (0, delta_1 .. delta_{N-1})
         rows = 14 * n
-        self.m_r = np.zeros((rows, 3))
-        self.m_r[:3 * n] = self.wt[:, None] * ones_r
-        self.m_r[3 * n:6 * n] = self.wz[:, None] * (dt * lsum @ ones_r)
+        # residual rows driven by the reference trajectory R = (r_1 .. r_N), (3N,)
+        self.m_rtraj = np.zeros((rows, 3 * n))
+        self.m_rtraj[:3 * n] = np.diag(self.wt)
+        self.m_rtraj[3 * n:6 * n] = self.wz[:, None] * (dt * lsum)
+        self.m_r = self.m_rtraj @ ones_r  # a constant offset added to every r_k
         self.tau_tiled = np.tile(np.asarray(settings.actuator_tau_s, dtype=float), n)
         self.idx = np.subtract.outer(np.arange(n), np.arange(n))  # k - j
 
     def solve(self, model: DiscreteModel, lin: Linearization, xi0, z0, reference, roll_stick: bool) -> HorizonSolution:
-        """Optimal horizon for state xi0 (8,), integrators z0 (3,), reference (3,) = (P, alpha, beta)."""
+        """Optimal horizon for state xi0 (8,), integrators z0 (3,) and the reference (P rad/s,
+        alpha rad, beta rad): either (3,), held over the horizon, or (N, 3), r_1 .. r_N. du_dr is the
+        sensitivity to a constant offset added to every r_k (what the limiter changes)."""
         n = self.n
         xi0 = np.asarray(xi0, dtype=float)
         ad, bd, cd = model.ad, model.bd, model.cd
@@ -123,8 +127,9 @@ class HorizonLQ:
             self.p_d @ xi_free - self.wd * d0,
         ])
         r = np.asarray(reference, dtype=float)
+        r_term = self.m_r @ r if r.shape == (3,) else self.m_rtraj @ r.reshape(-1)
         h = m.T @ m
-        rhs = m.T @ np.column_stack([m0 + self.m_r @ r, self.m_r])
+        rhs = m.T @ np.column_stack([m0 + r_term, self.m_r])
         sol = -cho_solve(cho_factor(h), rhs)
         u = sol[:, 0]
         du_dr = sol[:, 1:]

@@ -1,11 +1,16 @@
 """Reference prefilters (paper Sec. IV C), discretized exactly for a held input.
 
 y_{k+1} = y_k + (1 - exp(-dt/tau)) (u_k - y_k).
+
+``preview`` gives the filter's next outputs for the pilot input held where it is (the
+paper's assumption over the horizon) without changing the filter's state.
 """
 
 from __future__ import annotations
 
 import math
+
+import numpy as np
 
 
 class FirstOrderFilter:
@@ -23,6 +28,11 @@ class FirstOrderFilter:
     def step(self, u: float, dt_s: float) -> float:
         self.y += (1.0 - math.exp(-dt_s / self.tau_s)) * (u - self.y)
         return self.y
+
+    def preview(self, u: float, n: int, dt_s: float) -> np.ndarray:
+        """(n,) outputs of the next n steps with u held; the state is unchanged."""
+        decay = math.exp(-dt_s / self.tau_s)
+        return u + (self.y - u) * decay ** np.arange(1, n + 1)
 
 
 class RollFlyingQualitiesFilter:
@@ -46,3 +56,11 @@ class RollFlyingQualitiesFilter:
         tau = self.apply.tau_s if applying else self.tau_arrest_s
         self.apply.y = y + (1.0 - math.exp(-dt_s / tau)) * (p_pilot_rad_s - y)
         return self.apply.y
+
+    def preview(self, p_pilot_rad_s: float, n: int, dt_s: float) -> np.ndarray:
+        """(n,) outputs of the next n steps with the pilot input held (mode switches included);
+        the state is unchanged."""
+        y0 = self.apply.y
+        out = np.array([self.step(p_pilot_rad_s, dt_s) for _ in range(n)])
+        self.apply.y = y0
+        return out

@@ -28,8 +28,12 @@ class Weights:
         the rates themselves (rad/s^2, rad/s), the units printed beside the weights. Evidence in
         README: with "continuous" the loaded roll never reaches -72 deg.
     accel_scale_without_roll_stick: multiplies q_qdot_s4 and q_rdot_s4 while the roll stick is
-        neutral. The paper raises these penalties while the roll stick is used but gives a single
-        set of numbers; we take the printed ones as the roll-stick values and 1.0 (the same) otherwise.
+        neutral. The paper (Sec. IV D) raises these penalties while the roll stick is used and says
+        they are "lower otherwise", without numbers; we take the printed ones as the roll-stick
+        values and a tenth of them otherwise. Evidence (truth model, `vvroll fly alpha-pulse`): with
+        1.0 the alpha pulse lags its HQ model by ~0.4 s (RMS 1.16 deg with the 0.5-s model), with
+        0.3 RMS 0.62 deg, with 0.1 0.43 deg; below ~0.03 the alpha pulse couples into roll and
+        goes unstable (0.01: beta 12 deg).
     """
 
     q_p_s2: float = 50.0
@@ -47,7 +51,7 @@ class Weights:
     q_qdot_s4: float = 8.0e4
     q_rdot_s4: float = 1.0e5
     rate_penalty_form: str = "per_step"
-    accel_scale_without_roll_stick: float = 1.0
+    accel_scale_without_roll_stick: float = 0.1
 
     def __post_init__(self):
         if self.rate_penalty_form not in ("per_step", "continuous"):
@@ -80,14 +84,19 @@ class PrefilterSettings:
     """Reference prefilters (first order).
 
     roll_tau_apply_s / roll_tau_arrest_s: roll flying-qualities filter, paper Sec. IV C (0.8 s / 0.4 s).
-    alpha_tau_s, beta_tau_s: alpha and beta handling-qualities models. The paper gives no values;
-        we chose 0.25 s and 0.3 s (see README for why).
+    alpha_tau_s, beta_tau_s: alpha and beta handling-qualities models (first order). The paper
+        gives no values; we chose 0.5 s (bandwidth 2 rad/s, short-period-like) and 0.7 s. Evidence:
+        the paper's Fig. 9 shows "only small elevator deflection rates" for the alpha pulse, which
+        rules out faster models: with 0.25 s the elevator sits on the 1 rad/s bound for 0.2 s and
+        alpha lags the model (RMS 0.94 deg); with 0.5 s the bound is touched only at the onset and
+        the RMS is 0.43 deg. The rudder is rate-bound in the beta pulse whatever the model (Fig. 12
+        says so); with 0.7 s beta follows within RMS 0.57 deg, with 0.5 s 0.82 deg.
     """
 
     roll_tau_apply_s: float = 0.8
     roll_tau_arrest_s: float = 0.4
-    alpha_tau_s: float = 0.25
-    beta_tau_s: float = 0.3
+    alpha_tau_s: float = 0.5
+    beta_tau_s: float = 0.7
 
 
 @dataclass(frozen=True)
@@ -97,6 +106,13 @@ class ControllerSettings:
     failure_knowledge: "switch" (model switches to the damaged derivatives at the failure, as the
         paper assumes), "never" (controller keeps the intact model), "delayed" (switches
         failure_delay_s after the failure).
+    reference_preview: the reference over the horizon. True (default): r_1 .. r_N are the
+        prefilter / HQ-model outputs for the pilot command held constant over the horizon (the
+        paper's assumption: "the pilot input is constant"). False: the current prefiltered value
+        held over the horizon. Evidence (truth model, default weights): without preview the roll
+        misses the P-tracking claim (RMS 0.151 rad/s over 0-3 s vs 0.15) and the alpha pulse lags
+        (RMS 0.64 vs 0.43 deg with preview); with preview the roll RMS is 0.093 rad/s.
+        The LP's relaxation eps is a constant offset on the whole previewed reference.
     """
 
     dt_s: float = 0.01
@@ -107,6 +123,7 @@ class ControllerSettings:
     prefilters: PrefilterSettings = field(default_factory=PrefilterSettings)
     failure_knowledge: str = "switch"
     failure_delay_s: float = 0.0
+    reference_preview: bool = True
 
     def __post_init__(self):
         if self.failure_knowledge not in FAILURE_KNOWLEDGE_MODES:

@@ -8,6 +8,7 @@ from concurrent.futures import ProcessPoolExecutor
 from concurrent.futures.process import BrokenProcessPool
 from pathlib import Path
 
+from harness import metrics
 from harness import scenario as scen
 
 PAPER_SCENARIOS = ("vv-roll-rudder-failure", "alpha-pulse", "beta-pulse")
@@ -33,6 +34,9 @@ def _progress(plant, t, total):
 def _print_claims(result) -> None:
     print(f"{result.scenario} on {result.plant}: {result.message}  ({result.out_dir})")
     for c in result.claims:
+        if c.verdict == metrics.NOT_EVALUATED:
+            print(f"  N/A   {c.figure:8s} {c.description:58s} (run ends before the claim's window)")
+            continue
         mark = "PASS" if c.passed else "FAIL"
         print(f"  {mark}  {c.figure:8s} {c.description:58s} {c.value:10.4f} {c.unit:6s} {c.op} {c.threshold:g}")
 
@@ -147,7 +151,6 @@ def cmd_fly(args) -> int:
 
 
 def cmd_validate(args) -> int:
-    from harness import metrics
     out = Path(args.out)
     jobs = []
     for name in PAPER_SCENARIOS:

@@ -16,11 +16,14 @@ import numpy as np
 import pandas as pd
 
 RATE_LIMIT_RAD_S = 1.05  # the LP bound is 1 rad/s; 5 % for the discrete prediction vs plant
+NOT_EVALUATED = "NOT EVALUATED"
 
 
 @dataclass(frozen=True)
 class ClaimResult:
-    """A claim judged on one run. value in `unit`; passed = value <op> threshold."""
+    """A claim judged on one run. value in `unit`; passed = value <op> threshold.
+    verdict: "PASS", "FAIL", or "NOT EVALUATED" when the run ended before the claim's window
+    (a short or interrupted run); then value is NaN and passed is False."""
 
     claim_id: str
     figure: str
@@ -30,6 +33,7 @@ class ClaimResult:
     op: str
     threshold: float
     passed: bool
+    verdict: str = ""
 
 
 @dataclass(frozen=True)
@@ -41,15 +45,23 @@ class Claim:
     op: str  # "<=" or ">=" or "<"
     threshold: float
     measure: Callable[[pd.DataFrame], float]
+    needs_until_s: float = 0.0  # the run must reach this time (s) for the claim to be judged
+
+    def not_evaluated(self) -> ClaimResult:
+        return ClaimResult(self.claim_id, self.figure, self.description, float("nan"), self.unit, self.op,
+                           self.threshold, False, NOT_EVALUATED)
 
     def judge(self, df: pd.DataFrame) -> ClaimResult:
+        if df.empty or df.t_s.values[-1] < self.needs_until_s - 0.011:
+            return self.not_evaluated()
         try:
             value = float(self.measure(df))
         except (ValueError, IndexError, KeyError):
             value = float("nan")
         ok = {"<=": value <= self.threshold, ">=": value >= self.threshold, "<": value < self.threshold}[self.op]
+        passed = bool(ok and math.isfinite(value))
         return ClaimResult(self.claim_id, self.figure, self.description, value, self.unit, self.op,
-                           self.threshold, bool(ok and math.isfinite(value)))
+                           self.threshold, passed, "PASS" if passed else "FAIL")
 
 
 def _window(df, t0=None, t1=None):
@@ -85,25 +97,25 @@ def _peak_rate(df) -> float:
 
 ROLL = [
     Claim("bank_passes_-60_by_2.5s", "Fig. 4", "bank angle passes -60 deg by 2.5 s", "s", "<=", 2.5,
-          lambda d: _first_time(d, d.phi_deg.values <= -60.0)),
+          lambda d: _first_time(d, d.phi_deg.values <= -60.0), needs_until_s=2.5),
     Claim("bank_held_after_3s", "Fig. 4", "bank within 6 deg of -72 deg after 3 s", "deg", "<=", 6.0,
-          lambda d: _max_abs(_window(d, 3.0).phi_deg + 72.0)),
+          lambda d: _max_abs(_window(d, 3.0).phi_deg + 72.0), needs_until_s=4.0),
     Claim("roll_arrested_after_3s", "Fig. 4", "|P| after 3 s (roll arrested, P ~ Pc ~ 0)", "rad/s", "<=", 0.05,
-          lambda d: _max_abs(_window(d, 3.0).p_stab_rad_s)),
+          lambda d: _max_abs(_window(d, 3.0).p_stab_rad_s), needs_until_s=4.0),
     Claim("p_tracking_rms_0_3s", "Fig. 2", "RMS(P - P_ref) over 0-3 s", "rad/s", "<=", 0.15,
-          lambda d: _rms(_window(d, 0.0, 3.0).eval("p_stab_rad_s - p_ref_rad_s"))),
+          lambda d: _rms(_window(d, 0.0, 3.0).eval("p_stab_rad_s - p_ref_rad_s")), needs_until_s=3.0),
     Claim("p_tracking_rms_before_failure", "Fig. 2", "RMS(P - P_ref) over 0-1 s (before the failure)", "rad/s",
-          "<=", 0.15, lambda d: _rms(_window(d, 0.0, 1.0).eval("p_stab_rad_s - p_ref_rad_s"))),
+          "<=", 0.15, lambda d: _rms(_window(d, 0.0, 1.0).eval("p_stab_rad_s - p_ref_rad_s")), needs_until_s=1.0),
     Claim("p_tracking_rms_after_failure", "Fig. 2", "RMS(P - P_ref) over 1-3 s (after the failure)", "rad/s",
-          "<=", 0.15, lambda d: _rms(_window(d, 1.0, 3.0).eval("p_stab_rad_s - p_ref_rad_s"))),
+          "<=", 0.15, lambda d: _rms(_window(d, 1.0, 3.0).eval("p_stab_rad_s - p_ref_rad_s")), needs_until_s=3.0),
     Claim("alpha_not_unloaded", "Fig. 3", "max |alpha_stab| (the aircraft is not unloaded)", "deg", "<=", 1.5,
           lambda d: _max_abs(d.alpha_stab_deg)),
     Claim("beta_tracking", "Fig. 3", "max |beta - beta_ref| (beta0 -> -beta0)", "deg", "<=", 1.5,
           lambda d: _max_abs(d.beta_deg - d.beta_ref_deg)),
     Claim("q_returns_to_trim", "Fig. 5", "max |Q - Q0| after 3.5 s", "rad/s", "<=", 0.02,
-          lambda d: _max_abs(_window(d, 3.5).q_rad_s - d.q_rad_s.values[0])),
+          lambda d: _max_abs(_window(d, 3.5).q_rad_s - d.q_rad_s.values[0]), needs_until_s=4.5),
     Claim("r_reverses", "Fig. 5", "R_final / R0 (negative: yaw rate polarity reversed)", "-", "<", 0.0,
-          lambda d: float(d.r_stab_rad_s.values[-1] / d.r_stab_rad_s.values[0])),
+          lambda d: float(d.r_stab_rad_s.values[-1] / d.r_stab_rad_s.values[0]), needs_until_s=4.0),
     Claim("surface_rates_limited", "Fig. 6", "peak surface rate, any surface", "rad/s", "<=", RATE_LIMIT_RAD_S,
           _peak_rate),
 ]
@@ -147,9 +159,6 @@ def evaluate_run(run_dir: str | Path, claim_set: str | None) -> list[ClaimResult
     if not claim_set:
         return []
     df = read_history(run_dir)
-    if df.empty:
-        return [ClaimResult(c.claim_id, c.figure, c.description, float("nan"), c.unit, c.op, c.threshold, False)
-                for c in CLAIMS[claim_set]]
     return [c.judge(df) for c in CLAIMS[claim_set]]
 
 

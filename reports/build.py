@@ -198,9 +198,10 @@ def build_report(run_dirs: list[Path], out_dir: Path, generated: str | None = No
                     cells.append({"value": "—", "verdict": "not run", "css": "warn"})
                 else:
                     status = group[p]["info"].get("status")
-                    verdict = ("PASS" if found["passed"] else "FAIL") + ("" if status == "completed" else f" ({status})")
-                    cells.append({"value": _fmt(found["value"]), "verdict": verdict,
-                                  "css": "pass" if found["passed"] else "fail"})
+                    verdict = found.get("verdict") or ("PASS" if found["passed"] else "FAIL")
+                    css = "pass" if found["passed"] else ("warn" if verdict == "NOT EVALUATED" else "fail")
+                    verdict += "" if status == "completed" else f" ({status})"
+                    cells.append({"value": _fmt(found["value"]), "verdict": verdict, "css": css})
             verdicts.append({"scenario": name, "claim_id": c["claim_id"], "figure": c["figure"],
                              "description": c["description"], "cells": cells, "op": c["op"],
                              "threshold": c["threshold"], "unit": c["unit"]})

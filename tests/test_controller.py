@@ -1,6 +1,7 @@
 """Controller: linearization, discretization, horizon LQ vs an independent QP, limiter vs linprog,
 prefilters, and closed-loop integral action on the truth model."""
 
+import dataclasses
 import math
 
 import cvxpy as cp
@@ -91,7 +92,7 @@ def _qp_first_move(settings, lin, model, xi0, z0, r):
     cost = 0
     for k in range(n):
         cons.append(xi[k + 1] == model.ad @ xi[k] + model.bd @ u[k] + model.cd)
-        e = r - xi[k + 1][[0, 3, 4]]
+        e = (r if r.ndim == 1 else r[k]) - xi[k + 1][[0, 3, 4]]
         cons.append(z[k + 1] == z[k] + dt * e)
         cost += cp.sum_squares(cp.multiply(qt, e)) + cp.sum_squares(cp.multiply(qi, z[k + 1]))
         cost += cp.sum_squares(cp.multiply(qa, aa @ xi[k + 1] + lin.c))
@@ -121,6 +122,30 @@ def test_first_lq_move_equals_independent_qp(derivatives, form):
         assert np.allclose(shifted.u_rad, again.u_rad, atol=1e-9)
         assert np.allclose(shifted.rates_rad_s, again.rates_rad_s, atol=1e-8)
         assert np.allclose(shifted.deflections_rad, again.deflections_rad, atol=1e-9)
+
+
+def test_lq_with_reference_trajectory_equals_independent_qp(derivatives):
+    """A previewed reference r_1..r_N (here a first-order rise) against the CVXPY QP; and a
+    trajectory that is constant gives the same answer as the held (3,) reference."""
+    settings = ControllerSettings()
+    lq = HorizonLQ(settings)
+    n = settings.horizon_steps
+    x, theta, phi, u = next(_random_states(1, seed=12))
+    lin = linearize(derivatives, x, theta, phi)
+    model = discretize(lin, settings.actuator_tau_s, settings.dt_s)
+    xi0, z0 = np.concatenate([x, u]), np.array([0.0, 0.003, -0.001])
+    rise = 1 - np.exp(-0.01 * np.arange(1, n + 1) / 0.5)
+    traj = np.column_stack([-1.0 * rise, 0.1 * rise, 0.02 * rise])
+    ours = lq.solve(model, lin, xi0, z0, traj, roll_stick=False)
+    ref = _qp_first_move(dataclasses.replace(settings, weights=dataclasses.replace(
+        settings.weights, q_qdot_s4=settings.weights.q_qdot_s4 * settings.weights.accel_scale_without_roll_stick,
+        q_rdot_s4=settings.weights.q_rdot_s4 * settings.weights.accel_scale_without_roll_stick)),
+        lin, model, xi0, z0, traj)
+    assert np.allclose(ours.u_rad[0], ref[0], rtol=1e-4, atol=1e-6), (ours.u_rad[0], ref[0])
+    held = np.array([-1.5, 0.02, -0.01])
+    a = lq.solve(model, lin, xi0, z0, held, roll_stick=True)
+    b = lq.solve(model, lin, xi0, z0, np.tile(held, (n, 1)), roll_stick=True)
+    assert np.allclose(a.u_rad, b.u_rad, atol=1e-12)
 
 
 def _violating_case(seed=5):
@@ -191,6 +216,15 @@ def test_prefilter_step_responses_match_closed_form():
     # the filtered pulse integrates to ~140 deg (paper: a 144 deg bank change)
     closed_form = 2.1 * 1.5 - 0.8 * p15 + 0.4 * p15  # rad
     assert math.degrees(closed_form) == pytest.approx(139.7, abs=0.1)
+    # preview: the next outputs for a held input, state untouched, equal to stepping
+    f = FirstOrderFilter(0.5, initial=0.2)
+    ahead = f.preview(1.0, 20, 0.01)
+    assert f.y == 0.2
+    assert np.allclose(ahead, [FirstOrderFilter(0.5, 0.2).step(1.0, 0.01 * (k + 1)) for k in range(20)], atol=1e-12)
+    roll = RollFlyingQualitiesFilter(0.8, 0.4, initial_rad_s=-0.05)  # reversing: arrest, then apply
+    ahead = roll.preview(1.0, 30, 0.01)
+    assert roll.y == -0.05
+    assert np.allclose(ahead, [roll.step(1.0, 0.01) for _ in range(30)], atol=1e-15)
     fresh = RollFlyingQualitiesFilter(0.8, 0.4)
     integral = sum(fresh.step(2.1 if k < 1500 else 0.0, 0.001) * 0.001 for k in range(15000))
     assert integral == pytest.approx(closed_form, rel=2e-3)

@@ -1,5 +1,6 @@
 """Harness: the paper's scenarios on both plants as claims, bad input, determinism, CLI, report."""
 
+import json
 import re
 import subprocess
 import sys
@@ -10,21 +11,6 @@ from harness import metrics, scenario
 from harness.cli import main
 from harness.commands import without_limiter
 from harness.run import run_scenario
-
-# Claims that the paper's law, as we read it, does not meet yet: measured values (both plants
-# agree to 2 decimals, so this is the control law / our weight reading, not the plant):
-KNOWN_SHORT = {
-    # roll: 0.151 / 0.160 rad/s (truth), 0.152 / 0.160 (JSBSim) vs 0.15: P lags the relaxed reference
-    # by ~0.1 s while the LP trims the roll-in and roll-out.
-    ("vv-roll-rudder-failure", "p_tracking_rms_0_3s"),
-    ("vv-roll-rudder-failure", "p_tracking_rms_after_failure"),
-    # alpha pulse: RMS 1.89 deg (truth), 1.81 deg (JSBSim) vs 0.5: the response lags the 0.25-s HQ
-    # model by ~0.4 s and overshoots 1.7 deg with the paper's weights.
-    ("alpha-pulse", "alpha_tracks_hq_model"),
-    # beta pulse: RMS 1.55 deg (truth), 1.51 deg (JSBSim) vs 0.75: the rudder sits at the 1 rad/s
-    # rate bound and the LP holds the beta reference back.
-    ("beta-pulse", "beta_tracks_hq_model"),
-}
 
 _RUNS = {}
 
@@ -47,8 +33,6 @@ def test_paper_claim(name, plant, claim_id, tmp_path_factory):
     result = _run(name, plant, tmp_path_factory)
     assert result.status == "completed", result.message
     claim = next(c for c in result.claims if c.claim_id == claim_id)
-    if (name, claim_id) in KNOWN_SHORT and not claim.passed:
-        pytest.xfail(f"measured {claim.value:.4f} {claim.unit} vs {claim.op} {claim.threshold} (see KNOWN_SHORT)")
     assert claim.passed, f"{claim.description}: {claim.value:.4f} {claim.unit}, needs {claim.op} {claim.threshold}"
 
 
@@ -124,8 +108,17 @@ def test_custom_scenario_file_flies(tmp_path, capsys):
 
 
 def test_strict_exits_1_on_failed_claim(tmp_path):
-    rc = main(["fly", "alpha-pulse", "--plant", "truth", "--out", str(tmp_path), "--strict"])
-    assert rc == 1  # alpha tracking is a known failing claim (KNOWN_SHORT)
+    # without the limiter the aileron rate passes 1 rad/s at the roll-in: the Fig. 6 claim fails
+    rc = main(["fly", "vv-roll-rudder-failure", "--plant", "truth", "--out", str(tmp_path), "--strict",
+               "--no-limiter", "--duration", "1.3"])
+    assert rc == 1
+    assert main(["fly", "vv-roll-rudder-failure", "--plant", "truth", "--out", str(tmp_path / "b"),
+                 "--no-limiter", "--duration", "1.3"]) == 0
+    # a claim whose window the 1.3-s run never reaches is not evaluated, rather than failed on NaN
+    judged = {c["claim_id"]: c for c in json.loads((tmp_path / "truth" / "metrics.json").read_text())["claims"]}
+    assert judged["q_returns_to_trim"]["verdict"] == metrics.NOT_EVALUATED
+    assert judged["p_tracking_rms_before_failure"]["verdict"] == "PASS"
+    assert judged["surface_rates_limited"]["verdict"] == "FAIL"
 
 
 def test_report_from_real_runs(tmp_path_factory, tmp_path):
