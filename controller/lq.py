@@ -22,7 +22,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.linalg import cho_factor, cho_solve
+from scipy.linalg.lapack import dpotrf, dpotrs
 
 from controller.design_model import N_ACT, N_FAST, N_XI, DiscreteModel
 from controller.linearization import Linearization
@@ -57,86 +57,99 @@ class HorizonSolution:
 
 
 class HorizonLQ:
-    """Builds the constant parts once; ``solve`` is called every dt."""
+    """Builds the constant parts once; ``solve`` is called every dt.
+
+    The prediction matrix is block lower-Toeplitz (block (k, j) = W Ad^(k-1-j) Bd, W the
+    11 output rows: tracked P, alpha, beta; the five accelerations; the three deflections), so
+    it is built from the N impulse-response blocks by one gather, not from full 8-state blocks.
+    """
 
     def __init__(self, settings: ControllerSettings):
         self.settings = settings
         w = settings.weights
         n = self.n = settings.horizon_steps
-        dt = settings.dt_s
-        c = np.zeros((3, N_XI))
-        c[[0, 1, 2], list(TRACKED_ROWS)] = 1.0
-        s = np.zeros((N_ACT, N_XI))
-        s[:, N_FAST:] = np.eye(N_ACT)
-        eye_n = np.eye(n)
-        self.c_big = np.kron(eye_n, c)
-        self.s_first = s
-        lsum = np.kron(np.tril(np.ones((n, n))), np.eye(3))
-        ones_r = np.kron(np.ones((n, 1)), np.eye(3))
+        self.dt = dt = settings.dt_s
         self.wt = np.tile(np.sqrt([w.q_p_s2, w.q_alpha, w.q_beta]), n)
         self.wz = np.tile(np.sqrt([w.q_int_p, w.q_int_alpha_1_s2, w.q_int_beta_1_s2]), n)
         self.wd = np.tile(np.sqrt([w.r_elevator, w.r_aileron, w.r_rudder]), n)
-        self.accel_w = np.array([w.q_pdot_s4, w.q_qdot_s4, w.q_rdot_s4, w.q_alphadot_s2, w.q_betadot_s2])
+        accel_w = np.array([w.q_pdot_s4, w.q_qdot_s4, w.q_rdot_s4, w.q_alphadot_s2, w.q_betadot_s2])
         if w.rate_penalty_form == "per_step":  # penalize dt * x_dot, the change over one step
-            self.accel_w = self.accel_w * dt ** 2
-        self.p_t = self.wt[:, None] * self.c_big
-        self.p_z = self.wz[:, None] * (dt * lsum @ self.c_big)
-        self.p_d = self.wd[:, None] * np.kron(eye_n - np.eye(n, k=-1), s)
-        self.shift = np.kron(np.eye(n, k=-1), s)  # Xi -> (0, delta_1 .. delta_{N-1})
-        rows = 14 * n
-        # residual rows driven by the reference trajectory R = (r_1 .. r_N), (3N,)
-        self.m_rtraj = np.zeros((rows, 3 * n))
+            accel_w = accel_w * dt ** 2
+        off_stick = accel_w.copy()
+        off_stick[1:3] *= w.accel_scale_without_roll_stick
+        self.wa = {True: np.tile(np.sqrt(accel_w), n), False: np.tile(np.sqrt(off_stick), n)}
+        sel = np.zeros((6, N_XI))
+        sel[[0, 1, 2], list(TRACKED_ROWS)] = 1.0
+        sel[3:, N_FAST:] = np.eye(N_ACT)
+        self.sel = sel  # tracked rows, then deflections; the accelerations come from the model
+        idx = np.subtract.outer(np.arange(n), np.arange(n))  # k - j
+        self.gather = np.where(idx >= 0, idx, n)  # index n is a zero block
+        lsum = np.kron(np.tril(np.ones((n, n))), np.eye(3))
+        ones_r = np.kron(np.ones((n, 1)), np.eye(3))
+        # residual rows driven by the reference trajectory R = (r_1 .. r_N), (3N,); rows ordered
+        # tracking (3N), integrals (3N), accelerations (5N), increments (3N)
+        self.m_rtraj = np.zeros((14 * n, 3 * n))
         self.m_rtraj[:3 * n] = np.diag(self.wt)
         self.m_rtraj[3 * n:6 * n] = self.wz[:, None] * (dt * lsum)
         self.m_r = self.m_rtraj @ ones_r  # a constant offset added to every r_k
         self.tau_tiled = np.tile(np.asarray(settings.actuator_tau_s, dtype=float), n)
-        self.idx = np.subtract.outer(np.arange(n), np.arange(n))  # k - j
+
+    def _toeplitz(self, blocks: np.ndarray) -> np.ndarray:
+        """(n, r, 3) impulse-response blocks -> (n r, 3 n) block lower-Toeplitz matrix."""
+        n, r, _ = blocks.shape
+        ext = np.concatenate([blocks, np.zeros((1, r, N_ACT))])
+        return ext[self.gather].transpose(0, 2, 1, 3).reshape(n * r, n * N_ACT)
 
     def solve(self, model: DiscreteModel, lin: Linearization, xi0, z0, reference, roll_stick: bool) -> HorizonSolution:
         """Optimal horizon for state xi0 (8,), integrators z0 (3,) and the reference (P rad/s,
         alpha rad, beta rad): either (3,), held over the horizon, or (N, 3), r_1 .. r_N. du_dr is the
         sensitivity to a constant offset added to every r_k (what the limiter changes)."""
-        n = self.n
+        n, dt = self.n, self.dt
         xi0 = np.asarray(xi0, dtype=float)
         ad, bd, cd = model.ad, model.bd, model.cd
-        pw = np.empty((n + 1, N_XI, N_XI))
-        pw[0] = np.eye(N_XI)
+        # powers Ad^k applied to [Bd, xi0, cd], k = 0..N: impulse responses Ad^k Bd and the free
+        # response xi_k = Ad^k xi0 + sum_{i<k} Ad^i cd
+        pw = np.empty((n + 1, N_XI, N_ACT + 2))
+        pw[0, :, :N_ACT], pw[0, :, N_ACT], pw[0, :, N_ACT + 1] = bd, xi0, cd
         for k in range(1, n + 1):
-            pw[k] = ad @ pw[k - 1]
-        ab = pw[:n] @ bd  # (n, 8, 3): Ad^i Bd
-        mask = self.idx >= 0
-        blocks = ab[np.where(mask, self.idx, 0)] * mask[:, :, None, None]  # (n, n, 8, 3)
-        su = blocks.transpose(0, 2, 1, 3).reshape(n * N_XI, n * N_ACT)
-        xi_free = (pw[1:] @ xi0 + np.cumsum(pw[:n] @ cd, axis=0)).reshape(-1)
-
-        aa = np.hstack([lin.a, lin.b])  # accelerations of the continuous model, 5x8
-        accel_w = self.accel_w.copy()
-        if not roll_stick:
-            accel_w[1:3] *= self.settings.weights.accel_scale_without_roll_stick
-        wa = np.tile(np.sqrt(accel_w), n)
-        aa_su = np.einsum("ij,kjl->kil", aa, su.reshape(n, N_XI, n * N_ACT)).reshape(5 * n, n * N_ACT)
-        aa_free = (xi_free.reshape(n, N_XI) @ aa.T + lin.c).reshape(-1)
-
-        m = np.vstack([-self.p_t @ su, -self.p_z @ su, wa[:, None] * aa_su, self.p_d @ su])
-        d0 = np.zeros(3 * n)
-        d0[:3] = self.s_first @ xi0
-        m0 = np.concatenate([
-            -self.p_t @ xi_free,
-            self.wz * np.tile(z0, n) - self.p_z @ xi_free,
-            wa * aa_free,
-            self.p_d @ xi_free - self.wd * d0,
-        ])
+            np.matmul(ad, pw[k - 1], out=pw[k])
+        g = pw[:n, :, :N_ACT]
+        free = pw[1:, :, N_ACT] + np.cumsum(pw[:n, :, N_ACT + 1], axis=0)
+        w_out = np.vstack([self.sel, np.hstack([lin.a, lin.b])])  # (11, 8): tracked, defl, accel
+        y = w_out @ g  # (n, 11, 3)
+        yf = free @ w_out.T  # (n, 11)
+        tr = self._toeplitz(y[:, 0:3])
+        dfl = self._toeplitz(y[:, 3:6])
+        acc = self._toeplitz(y[:, 6:11])
+        tr_f, dfl_f = yf[:, 0:3].reshape(-1), yf[:, 3:6].reshape(-1)
+        acc_f = (yf[:, 6:11] + lin.c).reshape(-1)
+        wa = self.wa[bool(roll_stick)]
+        z_rows = dt * np.cumsum(tr.reshape(n, 3, -1), axis=0).reshape(3 * n, -1)
+        z_free = dt * np.cumsum(tr_f.reshape(n, 3), axis=0).reshape(-1)
+        inc = dfl.copy()
+        inc[3:] -= dfl[:-3]
+        delta0 = xi0[N_FAST:]
+        inc_f = dfl_f - np.concatenate([delta0, dfl_f[:-3]])
+        m = np.concatenate([-self.wt[:, None] * tr, -self.wz[:, None] * z_rows, wa[:, None] * acc,
+                            self.wd[:, None] * inc])
+        m0 = np.concatenate([-self.wt * tr_f, self.wz * (np.tile(z0, n) - z_free), wa * acc_f, self.wd * inc_f])
         r = np.asarray(reference, dtype=float)
         r_term = self.m_r @ r if r.shape == (3,) else self.m_rtraj @ r.reshape(-1)
         h = m.T @ m
         rhs = m.T @ np.column_stack([m0 + r_term, self.m_r])
-        sol = -cho_solve(cho_factor(h), rhs)
+        chol, info = dpotrf(h, lower=0)
+        if info != 0:
+            raise np.linalg.LinAlgError(f"LQ normal matrix not positive definite (dpotrf info {info})")
+        sol, info = dpotrs(chol, rhs, lower=0)
+        sol = -sol
         u = sol[:, 0]
         du_dr = sol[:, 1:]
-        # predicted deflections at the start of each interval: delta_0 = S xi0, delta_k = S Xi_k
-        start = d0 + self.shift @ (su @ u + xi_free)
+        defl = dfl @ u + dfl_f  # delta_1 .. delta_N
+        ddefl = dfl @ du_dr
+        start = np.concatenate([delta0, defl[:-3]])  # deflection at the start of each interval
         rates = (u - start) / self.tau_tiled
-        drates = (du_dr - self.shift @ (su @ du_dr)) / self.tau_tiled[:, None]
-        deflections = np.vstack([xi0[N_FAST:], (su @ u + xi_free).reshape(n, N_XI)[:, N_FAST:]])
-        ddefl = (su @ du_dr).reshape(n, N_XI, 3)[:, N_FAST:, :].reshape(n * N_ACT, 3)
+        drates = du_dr.copy()
+        drates[3:] -= ddefl[:-3]
+        drates /= self.tau_tiled[:, None]
+        deflections = np.vstack([delta0, defl.reshape(n, N_ACT)])
         return HorizonSolution(u.reshape(n, N_ACT), du_dr, rates.reshape(n, N_ACT), drates, deflections, ddefl)

@@ -47,16 +47,18 @@ def run_bench(repeats: int = 3) -> dict:
     n = len(stages["total"])
     print(f"vvroll bench: {s.name} on the truth model, {repeats} x {n // repeats} controller steps "
           f"({platform.processor() or platform.machine()}, python {platform.python_version()})")
-    print(f"{'stage':12s} {'median ms':>10s} {'p95 ms':>10s} {'max ms':>10s}")
+    print(f"{'stage':12s} {'median ms':>10s} {'p95 ms':>10s} {'p99 ms':>10s} {'max ms':>10s}")
     out = {}
     for key, vals in stages.items():
         v = np.array(vals)
         out[key] = (float(np.median(v)), float(np.percentile(v, 95)), float(v.max()))
-        print(f"{key:12s} {out[key][0]:10.3f} {out[key][1]:10.3f} {out[key][2]:10.3f}")
+        print(f"{key:12s} {out[key][0]:10.3f} {out[key][1]:10.3f} {np.percentile(v, 99):10.3f} {out[key][2]:10.3f}")
     print(f"LP needed on {lp_active} of {n} steps ({100.0 * lp_active / n:.1f} %)")
     if lp_ms:
         v = np.array(lp_ms)
         print(f"LP solve when active: median {np.median(v):.3f} ms, p95 {np.percentile(v, 95):.3f} ms, "
               f"max {v.max():.3f} ms")
-    print(f"frame budget 10 ms: worst total uses {100.0 * out['total'][2] / 10.0:.0f} %")
+    total = np.array(stages["total"])
+    print(f"frame budget 10 ms: worst total uses {100.0 * out['total'][2] / 10.0:.0f} %; "
+          f"steps over 5 ms: {int(np.sum(total > 5.0))} of {n}; over 10 ms: {int(np.sum(total > 10.0))}")
     return out
