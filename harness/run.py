@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import csv
 import functools
+import hashlib
 import json
 import math
 import subprocess
@@ -74,12 +75,23 @@ def versions() -> dict:
 
 
 def git_commit() -> str:
+    """HEAD of the checkout vvroll runs from, "+dirty" when tracked files differ from it."""
+    here = Path(__file__).parent
     try:
-        out = subprocess.run(["git", "rev-parse", "HEAD"], cwd=Path(__file__).parent, capture_output=True,
-                             text=True, timeout=5)
-        return out.stdout.strip() if out.returncode == 0 else "unknown"
+        out = subprocess.run(["git", "rev-parse", "HEAD"], cwd=here, capture_output=True, text=True, timeout=5)
+        if out.returncode != 0:
+            return "unknown"
+        dirty = subprocess.run(["git", "diff", "--quiet", "HEAD", "--"], cwd=here, capture_output=True, timeout=5)
+        return out.stdout.strip() + ("+dirty" if dirty.returncode == 1 else "")
     except (OSError, subprocess.SubprocessError):
         return "unknown"
+
+
+def scenario_digest(s: Scenario) -> str:
+    """SHA-256 of the scenario as flown (its canonical JSON, command-line overrides included; not
+    where the file lives, so the same maneuver has the same digest in any checkout)."""
+    content = {k: v for k, v in asdict(s).items() if k != "source"}
+    return hashlib.sha256(json.dumps(content, sort_keys=True, default=str).encode()).hexdigest()
 
 
 def controller_settings(s: Scenario) -> ControllerSettings:
@@ -115,7 +127,8 @@ def run_scenario(scenario: Scenario, plant_name: str, out_dir: str | Path, progr
                 "initial_state": {k: v for k, v in asdict(state).items() if k != "extra"},
                 "derivatives": json.loads(derivatives_for(1.0, 1.0).to_json()),
                 "controller_settings": settings.to_dict(), "versions": versions(), "seed": scenario.seed,
-                "dt_s": DT_S, "plant_dt_s": plant.dt_s, "status": "running"}
+                "scenario_sha256": scenario_digest(scenario), "dt_s": DT_S, "plant_dt_s": plant.dt_s,
+                "status": "running"}
     (out / "run.json").write_text(json.dumps(run_info, indent=2, sort_keys=True, default=float))
     status, message = "completed", "completed"
     n_steps = int(round(scenario.duration_s / DT_S))

@@ -158,6 +158,17 @@ def _fmt(v, spec=".4g") -> str:
         return str(v)
 
 
+def _flatten_settings(tree: dict, prefix: str = "") -> list[tuple[str, str]]:
+    """Nested settings -> ("weights.q_alpha", "5000.0") rows, one per field, in field order."""
+    rows = []
+    for key, value in tree.items():
+        if isinstance(value, dict):
+            rows += _flatten_settings(value, f"{prefix}{key}.")
+        else:
+            rows.append((f"{prefix}{key}", value if isinstance(value, str) else json.dumps(value)))
+    return rows
+
+
 def build_report(run_dirs: list[Path], out_dir: Path, generated: str | None = None) -> tuple[Path, Path]:
     """Write report.html and report.pdf into out_dir; return their paths."""
     if not run_dirs:
@@ -174,7 +185,8 @@ def build_report(run_dirs: list[Path], out_dir: Path, generated: str | None = No
 
     run_rows = [{"scenario": r["scenario"], "plant": r["plant"], "status": r["info"].get("status"),
                  "message": r["info"].get("message", r["info"].get("status")),
-                 "wall": _fmt(r["info"].get("wall_s", float("nan")), ".2f"), "source": r["info"]["scenario"]["source"]}
+                 "wall": _fmt(r["info"].get("wall_s", float("nan")), ".2f"), "source": r["info"]["scenario"]["source"],
+                 "sha": r["info"].get("scenario_sha256", "")[:12]}
                 for r in runs]
 
     verdicts = []
@@ -183,6 +195,8 @@ def build_report(run_dirs: list[Path], out_dir: Path, generated: str | None = No
         if r["scenario"] not in scen_names:
             scen_names.append(r["scenario"])
     for name in scen_names:
+        if name.endswith(ABLATION_SUFFIX):
+            continue  # judged by one claim below: without the limiter the rate bound must break
         group = {r["plant"]: r for r in runs if r["scenario"] == name}
         ids = []
         for r in group.values():
@@ -242,29 +256,18 @@ def build_report(run_dirs: list[Path], out_dir: Path, generated: str | None = No
     ds = first["derivatives"]
     derivatives = [(k, _fmt(v, ".6g"), ds["units"].get(k, "")) for k, v in sorted(ds["derivatives"].items())]
     cs = first["controller_settings"]
-    settings = [(k, json.dumps(v)) for k, v in cs.items()]
+    settings = _flatten_settings(cs)
 
-    scenarios = []
-    pdf_path = out_dir / "report.pdf"
-    with PdfPages(pdf_path, metadata={"CreationDate": None, "ModDate": None, "Creator": "vvroll"}) as pdf:
-        pdf.savefig(_text_page("vvroll validation report", [f"Generated: {generated}"] +
-                               [f"{k}: {v}" for k, v in provenance] + [""] +
-                               [f"{v['scenario']:28s} {v['claim_id']:32s} " +
-                                "  ".join(f"{c['verdict']:>8s} {c['value']:>9s}" for c in v["cells"]) +
-                                f"   {v['op']} {v['threshold']} {v['unit']}" for v in verdicts]))
-        pdf.savefig(_text_page("Trim and derivative set", [f"{'quantity':28s}" + "".join(f"{p:>14s}" for p in plants)] +
-                               [f"{row[0]:28s}" + "".join(f"{v:>14s}" for v in row[1:]) for row in trim_rows] + [""] +
-                               [f"{k:20s} {v:>14s} {u}" for k, v, u in derivatives]))
-        for name in scen_names:
-            group = [r for r in runs if r["scenario"] == name]
-            figs = _scenario_figures(name, group)
-            by_plant = {r["plant"]: r for r in group}
-            agreement = _agreement(by_plant["truth"], by_plant["jsbsim"]) \
-                if {"truth", "jsbsim"} <= set(by_plant) and not any(r["df"].empty for r in group) else []
-            scenarios.append({"name": name, "description": group[0]["info"]["scenario"].get("description", ""),
-                              "figures": [{"caption": c, "png": _png(f)} for c, f in figs], "agreement": agreement})
-            for _, f in figs:
-                pdf.savefig(f)
+    scenarios, scenario_figs = [], []
+    for name in scen_names:
+        group = [r for r in runs if r["scenario"] == name]
+        figs = _scenario_figures(name, group)
+        by_plant = {r["plant"]: r for r in group}
+        agreement = _agreement(by_plant["truth"], by_plant["jsbsim"]) \
+            if {"truth", "jsbsim"} <= set(by_plant) and not any(r["df"].empty for r in group) else []
+        scenarios.append({"name": name, "description": group[0]["info"]["scenario"].get("description", ""),
+                          "figures": [{"caption": c, "png": _png(f)} for c, f in figs], "agreement": agreement})
+        scenario_figs.append(figs)
 
     ablation_rows = []
     roll_name = next((n for n in scen_names if n + ABLATION_SUFFIX in scen_names), None)
@@ -279,6 +282,38 @@ def build_report(run_dirs: list[Path], out_dir: Path, generated: str | None = No
             timing.append([r["scenario"], r["plant"], stage, _fmt(st["median"], ".3f"), _fmt(st["p95"], ".3f"),
                            _fmt(st["max"], ".3f")])
 
+    pdf_path = out_dir / "report.pdf"
+    with PdfPages(pdf_path, metadata={"CreationDate": None, "ModDate": None, "Creator": "vvroll"}) as pdf:
+        def tables(title, header, rows, colors=None, note=""):
+            for fig in _table_pages(title, header, rows, colors, note):
+                pdf.savefig(fig)
+
+        tables("vvroll validation report", ["provenance", ""], [list(p) for p in provenance],
+               note=f"Generated: {generated}")
+        tables("Runs", ["scenario", "plant", "status", "wall time (s)", "scenario SHA-256"],
+               [[r["scenario"], r["plant"], r["message"], r["wall"], r["sha"]] for r in run_rows])
+        tables("Verdict summary", ["scenario", "claim", "figure"] +
+               [f"{p}: {h}" for p in plants for h in ("measured", "verdict")] + ["threshold"],
+               [[v["scenario"], v["claim_id"], v["figure"]] + [x for c in v["cells"] for x in (c["value"], c["verdict"])]
+                + [f"{v['op']} {v['threshold']} {v['unit']}"] for v in verdicts],
+               [[""] * 3 + [x for c in v["cells"] for x in ("", c["css"])] + [""] for v in verdicts])
+        tables("Flight condition and trim", ["quantity"] + plants, [list(r) for r in trim_rows])
+        tables("Derivative set (extracted from JSBSim at the trim point)", ["derivative", "value", "unit"],
+               [list(d) for d in derivatives])
+        tables("Controller settings", ["setting", "value"], [list(x) for x in settings])
+        for sc, figs in zip(scenarios, scenario_figs):
+            for _, f in figs:
+                pdf.savefig(f)
+            if sc["agreement"]:
+                tables(f"{sc['name']}: plant agreement (JSBSim - truth)",
+                       ["channel", "RMS difference", "max |difference|", "time of max (s)"],
+                       [list(a) for a in sc["agreement"]])
+        if ablation_rows:
+            tables("Limiter ablation: peak surface rates (rad/s)", ["plant", "limiter", "elevator", "aileron", "rudder"],
+                   ablation_rows)
+        if timing:
+            tables("Controller timing per step (wall ms)", ["scenario", "plant", "stage", "median", "p95", "max"], timing)
+
     env = jinja2.Environment(loader=jinja2.PackageLoader("reports", "templates"), autoescape=True)
     html = env.get_template("report.html").render(
         generated=generated, provenance=provenance, runs=run_rows, plants=plants, verdicts=verdicts,
@@ -289,9 +324,36 @@ def build_report(run_dirs: list[Path], out_dir: Path, generated: str | None = No
     return html_path, pdf_path
 
 
-def _text_page(title: str, lines: list[str]) -> Figure:
-    fig = Figure(figsize=(11.7, 8.3))
-    FigureCanvasAgg(fig)
-    fig.text(0.03, 0.96, title, fontsize=14, weight="bold", va="top")
-    fig.text(0.03, 0.92, "\n".join(lines[:70]), fontsize=6.5, family="monospace", va="top")
-    return fig
+CELL_COLORS = {"pass": "#d9f2d9", "fail": "#f8d0d0", "warn": "#fff2cc", "": "white"}
+ROWS_PER_PAGE = 32
+
+
+def _table_pages(title: str, header: list[str], rows: list[list[str]], colors=None, note: str = "") -> list[Figure]:
+    """A table on A4-landscape pages (ROWS_PER_PAGE rows each); colors: per-cell css class."""
+    pages = []
+    chunks = [rows[i:i + ROWS_PER_PAGE] for i in range(0, len(rows), ROWS_PER_PAGE)] or [[]]
+    for n, chunk in enumerate(chunks):
+        fig = Figure(figsize=(11.7, 8.3))
+        FigureCanvasAgg(fig)
+        fig.text(0.04, 0.96, title + (f" ({n + 1}/{len(chunks)})" if len(chunks) > 1 else ""), fontsize=14,
+                 weight="bold", va="top")
+        if note:
+            fig.text(0.04, 0.92, note, fontsize=9, va="top")
+        ax = fig.add_axes((0.04, 0.04, 0.92, 0.85))
+        ax.axis("off")
+        if chunk:
+            base = n * ROWS_PER_PAGE
+            cell_colours = [[CELL_COLORS.get(c, "white") for c in colors[base + i]] for i in range(len(chunk))] \
+                if colors else None
+            table = ax.table(cellText=[[str(v) for v in row] for row in chunk], colLabels=header,
+                             cellColours=cell_colours, loc="upper left", cellLoc="left")
+            table.auto_set_font_size(False)
+            table.set_fontsize(7)
+            table.auto_set_column_width(list(range(len(header))))
+            for (r, _), cell in table.get_celld().items():
+                cell.set_height(0.026)
+                if r == 0:
+                    cell.set_text_props(weight="bold")
+                    cell.set_facecolor("#eeeeee")
+        pages.append(fig)
+    return pages

@@ -1,9 +1,12 @@
 """Harness: the paper's scenarios on both plants as claims, bad input, determinism, CLI, report."""
 
 import json
+import os
 import re
+import shutil
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
 
@@ -121,13 +124,23 @@ def test_strict_exits_1_on_failed_claim(tmp_path):
     assert judged["surface_rates_limited"]["verdict"] == "FAIL"
 
 
-def test_report_from_real_runs(tmp_path_factory, tmp_path):
+def _report_run_dirs(tmp_path_factory):
+    return [Path(_run(n, p, tmp_path_factory).out_dir) for n in ("vv-roll-rudder-failure", "alpha-pulse")
+            for p in ("truth", "jsbsim")]
+
+
+@pytest.fixture(scope="module")
+def built_report(tmp_path_factory):
+    from reports.build import build_report
+    return build_report(_report_run_dirs(tmp_path_factory), tmp_path_factory.mktemp("report"), generated="TEST")
+
+
+def test_report_from_real_runs(tmp_path_factory, tmp_path, built_report):
     from pypdf import PdfReader
 
     from reports.build import build_report
-    dirs = [_run(n, p, tmp_path_factory).out_dir for n in ("vv-roll-rudder-failure", "alpha-pulse")
-            for p in ("truth", "jsbsim")]
-    html, pdf = build_report([__import__("pathlib").Path(d) for d in dirs], tmp_path, generated="TEST")
+    dirs = _report_run_dirs(tmp_path_factory)
+    html, pdf = built_report
     text = html.read_text()
     for name, cs in [("vv-roll-rudder-failure", "roll"), ("alpha-pulse", "alpha_pulse")]:
         for c in metrics.CLAIMS[cs]:
@@ -136,10 +149,53 @@ def test_report_from_real_runs(tmp_path_factory, tmp_path):
     assert not re.search(r'(src|href)="(http|//)', text)
     reader = PdfReader(str(pdf))
     assert len(reader.pages) >= 8
-    first = reader.pages[0].extract_text()
-    assert "vvroll validation report" in first and "bank_held_after_3s" in first
-    again, _ = build_report([__import__("pathlib").Path(d) for d in dirs], tmp_path / "again", generated="TEST")
+    assert "vvroll validation report" in reader.pages[0].extract_text()
+    pdf_text = "\n".join(page.extract_text() for page in reader.pages)
+    for section in ("Verdict summary", "Flight condition and trim", "Derivative set", "Controller settings",
+                    "plant agreement", "Controller timing"):
+        assert section in pdf_text, section
+    for name, cs in [("vv-roll-rudder-failure", "roll"), ("alpha-pulse", "alpha_pulse")]:
+        for c in metrics.CLAIMS[cs]:
+            assert c.claim_id in pdf_text, c.claim_id
+    again, _ = build_report(dirs, tmp_path / "again", generated="TEST")
     assert again.read_text() == text
+
+
+CHROMIUM_FLAGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
+                  "--disable-background-networking", "--disable-component-update", "--disable-sync"]
+
+
+def test_report_renders_in_headless_chromium(built_report, tmp_path):
+    """The HTML report in a real browser: no failed or external loads, no script or console
+    errors, every embedded figure decoded, a non-blank full-page screenshot."""
+    exe = os.environ.get("VVROLL_CHROMIUM") or shutil.which("chromium") or shutil.which("chromium-browser")
+    if not exe:
+        pytest.skip("no Chromium on this machine (.ci/run installs Debian's 'chromium'; or set VVROLL_CHROMIUM)")
+    from playwright.sync_api import sync_playwright
+    html, _ = built_report
+    failed, external, errors = [], [], []
+    with sync_playwright() as pw:
+        browser = pw.chromium.launch(executable_path=exe, args=CHROMIUM_FLAGS)
+        page = browser.new_page(viewport={"width": 1280, "height": 900})
+        page.on("requestfailed", lambda r: failed.append(f"{r.url[:80]}: {r.failure}"))
+        page.on("request", lambda r: None if r.url.startswith(("file:", "data:")) else external.append(r.url))
+        page.on("pageerror", lambda e: errors.append(str(e)))
+        page.on("console", lambda m: errors.append(m.text) if m.type == "error" else None)
+        page.goto(html.resolve().as_uri(), wait_until="load")
+        n_images, n_decoded = page.evaluate(
+            "() => [document.images.length, Array.from(document.images).filter(i => i.complete && i.naturalWidth > 0).length]")
+        title = page.title()
+        shot = tmp_path / "report.png"
+        page.screenshot(path=str(shot), full_page=True)
+        browser.close()
+    assert not failed, failed
+    assert not external, external
+    assert not errors, errors
+    assert n_images >= 8 and n_decoded == n_images, (n_images, n_decoded)
+    assert "vvroll" in title
+    import matplotlib.image
+    pixels = matplotlib.image.imread(shot)
+    assert pixels.shape[0] > 2000 and pixels.std() > 0.05  # a long page with content, not blank
 
 
 def test_report_rejects_non_run_folder(tmp_path):
