@@ -91,7 +91,8 @@ class CommandLimiter:
             raise LimiterError(f"LP solver {self.settings.solver} failed at t={t_s:.3f} s: {exc}") from None
 
     def solve(self, rates0_rad_s, rate_sensitivity, reference, t_s: float) -> LimiterResult:
-        """rates0_rad_s: (3N,) predicted rates; rate_sensitivity: (3N, 3); reference: (3,)."""
+        """rates0_rad_s: (3N,) predicted rates; rate_sensitivity: (3N, 3); reference: (3,), the
+        commands' infinity norms over the horizon (P rad/s, alpha rad, beta rad) for the cost."""
         rates0 = np.asarray(rates0_rad_s, dtype=float).reshape(-1)
         sens = np.asarray(rate_sensitivity, dtype=float)
         ref = np.asarray(reference, dtype=float)
