@@ -12,6 +12,8 @@ from harness import metrics
 from harness import scenario as scen
 
 PAPER_SCENARIOS = ("vv-roll-rudder-failure", "alpha-pulse", "beta-pulse")
+# flown by `validate` after the paper's: the roll when the controller is not told of the damage
+BEYOND_PAPER_SCENARIOS = ("vv-roll-rudder-failure-unknown", "vv-roll-rudder-loss-unknown")
 ABLATION_SUFFIX = "-no-limiter"
 
 
@@ -153,14 +155,12 @@ def cmd_fly(args) -> int:
 def cmd_validate(args) -> int:
     out = Path(args.out)
     jobs = []
-    for name in PAPER_SCENARIOS:
-        s = scen.resolve(name)
-        for plant in scen.PLANTS:
-            jobs.append((s, plant, out / "runs" / name / plant))
     roll = scen.resolve(PAPER_SCENARIOS[0])
-    ablation = without_limiter(roll)
-    for plant in scen.PLANTS:
-        jobs.append((ablation, plant, out / "runs" / ablation.name / plant))
+    flown = [scen.resolve(name) for name in PAPER_SCENARIOS] + [without_limiter(roll)] + \
+        [scen.resolve(name) for name in BEYOND_PAPER_SCENARIOS]
+    for s in flown:
+        for plant in scen.PLANTS:
+            jobs.append((s, plant, out / "runs" / s.name / plant))
     print(f"validating: {len(jobs)} runs into {out}/runs ...", file=sys.stderr)
     results = _run_jobs(jobs, workers=args.workers)
     for r in results:

@@ -17,6 +17,8 @@ import functools
 import hashlib
 import json
 import math
+import os
+import platform
 import subprocess
 import time
 from dataclasses import asdict, dataclass
@@ -71,7 +73,9 @@ def versions() -> dict:
     except PackageNotFoundError:
         vv = "unknown"
     return {"vvroll": vv, "jsbsim": getattr(jsbsim, "__version__", "unknown"), "cvxpy": cvxpy.__version__,
-            "numpy": np.__version__, "git_commit": git_commit()}
+            "numpy": np.__version__, "git_commit": git_commit(),
+            "machine": f"{platform.machine()}, {platform.system()}, {os.cpu_count()} cores, "
+                       f"python {platform.python_version()}"}
 
 
 def git_commit() -> str:

@@ -178,10 +178,12 @@ def build_report(run_dirs: list[Path], out_dir: Path, generated: str | None = No
     generated = generated or dt.datetime.now().strftime("%Y-%m-%d %H:%M")
     plants = sorted({r["plant"] for r in runs}, key=lambda p: ["truth", "jsbsim"].index(p) if p in ("truth", "jsbsim") else 9)
     first = runs[0]["info"]
-    ver = first["versions"]
-    provenance = [("vvroll", ver.get("vvroll")), ("git commit", ver.get("git_commit")), ("jsbsim", ver.get("jsbsim")),
-                  ("cvxpy", ver.get("cvxpy")), ("numpy", ver.get("numpy")),
-                  ("machine", f"{platform.machine()}, {platform.system()}, python {platform.python_version()}")]
+    provenance = []  # as recorded by the runs; several values mean the runs came from different set-ups
+    for label, key in [("vvroll", "vvroll"), ("git commit", "git_commit"), ("jsbsim", "jsbsim"), ("cvxpy", "cvxpy"),
+                       ("numpy", "numpy"), ("machine (runs)", "machine")]:
+        seen = sorted({str(r["info"].get("versions", {}).get(key, "unknown")) for r in runs})
+        provenance.append((label, seen[0] if len(seen) == 1 else "MIXED: " + " | ".join(seen)))
+    provenance.append(("report built on", f"{platform.machine()}, {platform.system()}, python {platform.python_version()}"))
 
     run_rows = [{"scenario": r["scenario"], "plant": r["plant"], "status": r["info"].get("status"),
                  "message": r["info"].get("message", r["info"].get("status")),
@@ -257,6 +259,13 @@ def build_report(run_dirs: list[Path], out_dir: Path, generated: str | None = No
     derivatives = [(k, _fmt(v, ".6g"), ds["units"].get(k, "")) for k, v in sorted(ds["derivatives"].items())]
     cs = first["controller_settings"]
     settings = _flatten_settings(cs)
+    base = dict(settings)
+    settings_note = f"as flown in {runs[0]['scenario']} on {runs[0]['plant']}"
+    differing = []
+    for r in runs[1:]:
+        changed = [f"{k} = {v}" for k, v in _flatten_settings(r["info"]["controller_settings"]) if base.get(k) != v]
+        if changed:
+            differing.append(f"{r['scenario']} on {r['plant']}: " + ", ".join(changed))
 
     scenarios, scenario_figs = [], []
     for name in scen_names:
@@ -300,7 +309,8 @@ def build_report(run_dirs: list[Path], out_dir: Path, generated: str | None = No
         tables("Flight condition and trim", ["quantity"] + plants, [list(r) for r in trim_rows])
         tables("Derivative set (extracted from JSBSim at the trim point)", ["derivative", "value", "unit"],
                [list(d) for d in derivatives])
-        tables("Controller settings", ["setting", "value"], [list(x) for x in settings])
+        tables("Controller settings", ["setting", "value"], [list(x) for x in settings] +
+               [["differs in", d] for d in differing], note=settings_note)
         for sc, figs in zip(scenarios, scenario_figs):
             for _, f in figs:
                 pdf.savefig(f)
@@ -317,7 +327,8 @@ def build_report(run_dirs: list[Path], out_dir: Path, generated: str | None = No
     env = jinja2.Environment(loader=jinja2.PackageLoader("reports", "templates"), autoescape=True)
     html = env.get_template("report.html").render(
         generated=generated, provenance=provenance, runs=run_rows, plants=plants, verdicts=verdicts,
-        trim_rows=trim_rows, derivatives=derivatives, settings=settings, scenarios=scenarios,
+        trim_rows=trim_rows, derivatives=derivatives, settings=settings, settings_note=settings_note,
+        settings_differ=differing, scenarios=scenarios,
         ablation=ablation_rows, timing=timing)
     html_path = out_dir / "report.html"
     html_path.write_text(html, encoding="utf-8")

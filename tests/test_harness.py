@@ -27,7 +27,8 @@ def _run(name, plant, tmp_path_factory):
 
 
 CASES = [(name, plant, c.claim_id) for name, cs in
-         [("vv-roll-rudder-failure", "roll"), ("alpha-pulse", "alpha_pulse"), ("beta-pulse", "beta_pulse")]
+         [("vv-roll-rudder-failure", "roll"), ("alpha-pulse", "alpha_pulse"), ("beta-pulse", "beta_pulse"),
+          ("vv-roll-rudder-failure-unknown", "roll")]  # beyond the paper: the controller is never told
          for plant in ("truth", "jsbsim") for c in metrics.CLAIMS[cs]]
 
 
