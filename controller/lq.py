@@ -11,8 +11,9 @@ reference (held constant, or the prefilters' preview for a held pilot input), mi
 
 subject to xi_{k+1} = Ad xi_k + Bd u_k + cd. The paper's Z recursion has no dt; we
 integrate in time so that every term is in rad^2 with the paper's weight units
-(Q_IP = 1000, Q_I_alpha = 1000/s^2 ...). The problem is condensed into a weighted
-least-squares problem in U = (u_0..u_{N-1}) (3N unknowns) and solved by Cholesky.
+(Q_IP = 1000, Q_I_alpha = 1000/s^2 ...). The problem is condensed into U = (u_0..u_{N-1})
+(3N unknowns): the outputs are affine in U through block lower-Toeplitz prediction matrices,
+and the normal equations H U = b are solved by Cholesky (LAPACK dpotrf/dpotrs).
 The optimum is affine in the reference: U* = U*(r) + dU/dr (r' - r); the LP limiter
 uses that sensitivity. The law U_k = F X_k + G R_k + h is the first move.
 """
@@ -77,21 +78,25 @@ class HorizonLQ:
             accel_w = accel_w * dt ** 2
         off_stick = accel_w.copy()
         off_stick[1:3] *= w.accel_scale_without_roll_stick
-        self.wa = {True: np.tile(np.sqrt(accel_w), n), False: np.tile(np.sqrt(off_stick), n)}
+        self.wa2 = {True: np.tile(accel_w, n), False: np.tile(off_stick, n)}  # squared weights
         sel = np.zeros((6, N_XI))
         sel[[0, 1, 2], list(TRACKED_ROWS)] = 1.0
         sel[3:, N_FAST:] = np.eye(N_ACT)
         self.sel = sel  # tracked rows, then deflections; the accelerations come from the model
         idx = np.subtract.outer(np.arange(n), np.arange(n))  # k - j
         self.gather = np.where(idx >= 0, idx, n)  # index n is a zero block
+        # constant cost matrices over the stacked horizon (3N): with e = R - (tracked outputs),
+        # tracking + integrals = |Wt e|^2 + |Wz (z0 + dt L e)|^2, L the running sum, so
+        # Qt = Wt^2 + dt^2 L' Wz^2 L; increments = |Wd (D delta - (delta_0, 0 ..))|^2, D = I - shift
         lsum = np.kron(np.tril(np.ones((n, n))), np.eye(3))
         ones_r = np.kron(np.ones((n, 1)), np.eye(3))
-        # residual rows driven by the reference trajectory R = (r_1 .. r_N), (3N,); rows ordered
-        # tracking (3N), integrals (3N), accelerations (5N), increments (3N)
-        self.m_rtraj = np.zeros((14 * n, 3 * n))
-        self.m_rtraj[:3 * n] = np.diag(self.wt)
-        self.m_rtraj[3 * n:6 * n] = self.wz[:, None] * (dt * lsum)
-        self.m_r = self.m_rtraj @ ones_r  # a constant offset added to every r_k
+        wz2 = self.wz ** 2
+        self.qt = np.diag(self.wt ** 2) + dt ** 2 * lsum.T @ (wz2[:, None] * lsum)
+        self.qz = dt * lsum.T * wz2  # multiplies the tiled z0
+        self.qt_ones = self.qt @ ones_r  # a constant offset added to every r_k
+        diff = np.eye(3 * n) - np.eye(3 * n, k=-3)
+        self.qd = diff.T @ (self.wd[:, None] ** 2 * diff)
+        self.qd_first = diff.T[:, :3] * self.wd[:3] ** 2  # multiplies delta_0
         self.tau_tiled = np.tile(np.asarray(settings.actuator_tau_s, dtype=float), n)
 
     def _toeplitz(self, blocks: np.ndarray) -> np.ndarray:
@@ -123,25 +128,21 @@ class HorizonLQ:
         acc = self._toeplitz(y[:, 6:11])
         tr_f, dfl_f = yf[:, 0:3].reshape(-1), yf[:, 3:6].reshape(-1)
         acc_f = (yf[:, 6:11] + lin.c).reshape(-1)
-        wa = self.wa[bool(roll_stick)]
-        z_rows = dt * np.cumsum(tr.reshape(n, 3, -1), axis=0).reshape(3 * n, -1)
-        z_free = dt * np.cumsum(tr_f.reshape(n, 3), axis=0).reshape(-1)
-        inc = dfl.copy()
-        inc[3:] -= dfl[:-3]
+        wa2 = self.wa2[bool(roll_stick)]
         delta0 = xi0[N_FAST:]
-        inc_f = dfl_f - np.concatenate([delta0, dfl_f[:-3]])
-        m = np.concatenate([-self.wt[:, None] * tr, -self.wz[:, None] * z_rows, wa[:, None] * acc,
-                            self.wd[:, None] * inc])
-        m0 = np.concatenate([-self.wt * tr_f, self.wz * (np.tile(z0, n) - z_free), wa * acc_f, self.wd * inc_f])
         r = np.asarray(reference, dtype=float)
-        r_term = self.m_r @ r if r.shape == (3,) else self.m_rtraj @ r.reshape(-1)
-        h = m.T @ m
-        rhs = m.T @ np.column_stack([m0 + r_term, self.m_r])
+        e0 = (np.tile(r, n) if r.shape == (3,) else r.reshape(-1)) - tr_f  # tracking error, free response
+        # normal equations H U = b of the quadratic cost (gradient = 0)
+        qt_tr = self.qt @ tr
+        qd_dfl = self.qd @ dfl
+        h = tr.T @ qt_tr + (acc.T * wa2) @ acc + dfl.T @ qd_dfl
+        b = qt_tr.T @ e0 + tr.T @ (self.qz @ np.tile(z0, n)) - acc.T @ (wa2 * acc_f) \
+            - qd_dfl.T @ dfl_f + dfl.T @ (self.qd_first @ delta0)
+        rhs = np.column_stack([b, tr.T @ self.qt_ones])
         chol, info = dpotrf(h, lower=0)
         if info != 0:
             raise np.linalg.LinAlgError(f"LQ normal matrix not positive definite (dpotrf info {info})")
         sol, info = dpotrs(chol, rhs, lower=0)
-        sol = -sol
         u = sol[:, 0]
         du_dr = sol[:, 1:]
         defl = dfl @ u + dfl_f  # delta_1 .. delta_N
