@@ -77,7 +77,8 @@ class HorizonLQ:
         if w.rate_penalty_form == "per_step":  # penalize dt * x_dot, the change over one step
             accel_w = accel_w * dt ** 2
         off_stick = accel_w.copy()
-        off_stick[1:3] *= w.accel_scale_without_roll_stick
+        off_stick[1] *= w.qdot_scale_without_roll_stick
+        off_stick[2] *= w.rdot_scale_without_roll_stick
         self.wa2 = {True: np.tile(accel_w, n), False: np.tile(off_stick, n)}  # squared weights
         sel = np.zeros((6, N_XI))
         sel[[0, 1, 2], list(TRACKED_ROWS)] = 1.0

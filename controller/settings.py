@@ -27,13 +27,16 @@ class Weights:
         paper penalizes, i.e. the printed weights times dt^2 on the model's rates. "continuous": on
         the rates themselves (rad/s^2, rad/s), the units printed beside the weights. Evidence in
         README: with "continuous" the loaded roll never reaches -72 deg.
-    accel_scale_without_roll_stick: multiplies q_qdot_s4 and q_rdot_s4 while the roll stick is
-        neutral. The paper (Sec. IV D) raises these penalties while the roll stick is used and says
-        they are "lower otherwise", without numbers; we take the printed ones as the roll-stick
-        values and a tenth of them otherwise. Evidence (truth model, `vvroll fly alpha-pulse`): with
-        1.0 the alpha pulse lags its HQ model by ~0.4 s (RMS 1.16 deg with the 0.5-s model), with
-        0.3 RMS 0.62 deg, with 0.1 0.43 deg; below ~0.03 the alpha pulse couples into roll and
-        goes unstable (0.01: beta 12 deg).
+    qdot_scale_without_roll_stick, rdot_scale_without_roll_stick: multiply q_qdot_s4 and q_rdot_s4
+        while the roll stick is neutral. The paper (Sec. IV D) raises these penalties while the roll
+        stick is used and says they are "lower otherwise", without numbers; we take the printed ones
+        as the roll-stick values. Pitch: a tenth otherwise. Evidence (truth model, alpha pulse with
+        the 0.5-s HQ model): 1.0 lags the model (RMS 1.16 deg), 0.3 gives 0.62 deg, 0.1 0.43 deg.
+        Yaw: kept at 1.0, against the paper's "lower", because lowering it destabilizes the damaged
+        aircraft: with 0.1, after the roll with 50 % rudder loss a 5-rad/s lateral oscillation grows
+        (beta peak-to-peak 0.44 deg at 3 s, 0.78 deg at 11 s; `controller.analysis` gives damping
+        -0.016 at 5.1 rad/s); 0.5 gives damping 0.073, 1.0 gives 0.16 (intact 0.29), while the beta
+        pulse still tracks its HQ model (RMS 0.70 deg vs 0.57 with 0.1).
     """
 
     q_p_s2: float = 50.0
@@ -51,7 +54,8 @@ class Weights:
     q_qdot_s4: float = 8.0e4
     q_rdot_s4: float = 1.0e5
     rate_penalty_form: str = "per_step"
-    accel_scale_without_roll_stick: float = 0.1
+    qdot_scale_without_roll_stick: float = 0.1
+    rdot_scale_without_roll_stick: float = 1.0
 
     def __post_init__(self):
         if self.rate_penalty_form not in ("per_step", "continuous"):

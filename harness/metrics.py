@@ -46,6 +46,7 @@ class Claim:
     threshold: float
     measure: Callable[[pd.DataFrame], float]
     needs_until_s: float = 0.0  # the run must reach this time (s) for the claim to be judged
+    table: str = "history"  # which of the run's tables the measure reads: "history" or "modes"
 
     def not_evaluated(self) -> ClaimResult:
         return ClaimResult(self.claim_id, self.figure, self.description, float("nan"), self.unit, self.op,
@@ -144,7 +145,19 @@ BETA_PULSE = [
           _peak_rate),
 ]
 
-CLAIMS = {"roll": ROLL, "alpha_pulse": ALPHA_PULSE, "beta_pulse": BETA_PULSE}
+# Not the paper's claims but what its reviewer needs under them: the frozen-time closed loop
+# (controller.analysis; the law around the reduced model of the aircraft as damaged) along the
+# run. The paper says R "could be better damped", so it gives no number; the damping threshold
+# is ours, between MIL-F-8785C's Dutch-roll minima for Level 2 (0.02) and Level 1 Category A (0.19).
+MIN_DAMPING = 0.1
+CLOSED_LOOP = [
+    Claim("closed_loop_stable", "analysis", "frozen-time closed loop: largest pole real part", "1/s", "<", 0.0,
+          lambda m: float(m.max_real_s_1_s.max()), table="modes"),
+    Claim("closed_loop_damped", "analysis", "frozen-time closed loop: least damping ratio", "-", ">=", MIN_DAMPING,
+          lambda m: float(np.nanmin(m.min_damping.values)), table="modes"),
+]
+
+CLAIMS = {"roll": ROLL + CLOSED_LOOP, "alpha_pulse": ALPHA_PULSE + CLOSED_LOOP, "beta_pulse": BETA_PULSE + CLOSED_LOOP}
 
 LIMITER_MATTERS = Claim("limiter_matters", "Fig. 6", "peak surface rate of the same roll without the limiter",
                         "rad/s", ">=", 1.0, _peak_rate)
@@ -154,12 +167,18 @@ def read_history(run_dir: str | Path) -> pd.DataFrame:
     return pd.read_csv(Path(run_dir) / "history.csv")
 
 
+def read_modes(run_dir: str | Path) -> pd.DataFrame:
+    """modes.csv of a run (an empty table, so its claims are not evaluated, if there is none)."""
+    path = Path(run_dir) / "modes.csv"
+    return pd.read_csv(path) if path.exists() else pd.DataFrame({"t_s": []})
+
+
 def evaluate_run(run_dir: str | Path, claim_set: str | None) -> list[ClaimResult]:
-    """Judge every claim of ``claim_set`` on the run's history (an empty list for custom runs)."""
+    """Judge every claim of ``claim_set`` on the run's tables (an empty list for custom runs)."""
     if not claim_set:
         return []
-    df = read_history(run_dir)
-    return [c.judge(df) for c in CLAIMS[claim_set]]
+    tables = {"history": read_history(run_dir), "modes": read_modes(run_dir)}
+    return [c.judge(tables[c.table]) for c in CLAIMS[claim_set]]
 
 
 def summary(run_dir: str | Path) -> dict:

@@ -6,6 +6,9 @@ into its output folder:
                 every simulated second, so a crash or Ctrl-C keeps what was computed;
                 deterministic: same scenario, same bytes;
   timing.csv    controller wall time per step (ms); the only non-deterministic output;
+  modes.csv     frozen-time closed-loop poles every 0.1 s (controller.analysis): the law as
+                the controller designs it, closing the loop around the reduced model of the
+                aircraft as actually damaged (so a failure the controller was not told of shows);
   metrics.json  the paper's claims evaluated on this run (harness.metrics);
   run.json      scenario, status, trim, derivative set, settings, versions, git commit, seed.
 """
@@ -31,7 +34,10 @@ from aircraft.extraction import extract
 from aircraft.jsbsim_plant import JSBSimPlant
 from aircraft.trim import trim_level_turn
 from aircraft.truth_plant import TruthModelPlant
+from controller.analysis import frozen_closed_loop
+from controller.design_model import discretize
 from controller.law import PilotCommand, RecedingHorizonController
+from controller.linearization import linearize
 from controller.limiter import LimiterError
 from controller.settings import ControllerSettings, LimiterSettings
 from harness import metrics
@@ -49,6 +55,9 @@ COLUMNS = [
     "failure_active", "model_failed", "surfaces_saturated",
 ]
 TIMING_COLUMNS = ["t_s", "linearize_ms", "lq_ms", "limiter_ms", "lp_solve_ms", "controller_ms"]
+MODES_EVERY_STEPS = 10  # frozen-time closed-loop analysis at 10 Hz
+MODES_COLUMNS = ["t_s", "spectral_radius", "max_real_s_1_s", "unstable_modes", "min_damping",
+                 "least_damped_freq_rad_s"]
 
 
 @dataclass(frozen=True)
@@ -104,6 +113,18 @@ def controller_settings(s: Scenario) -> ControllerSettings:
                               failure_delay_s=s.controller.failure_delay_s)
 
 
+def _modes_row(ctl: RecedingHorizonController, plant_derivatives, state, roll_stick: bool) -> list[str]:
+    s = ctl.settings
+    x = np.array(state.fast_state)
+    lin = linearize(ctl.derivatives, x, state.theta_stab_rad, state.phi_stab_rad)
+    plant_lin = linearize(plant_derivatives, x, state.theta_stab_rad, state.phi_stab_rad)
+    modes = frozen_closed_loop(ctl.lq, discretize(lin, s.actuator_tau_s, s.dt_s), lin,
+                               discretize(plant_lin, s.actuator_tau_s, s.dt_s), roll_stick)
+    return [_fmt(v) for v in (state.t_s, modes.spectral_radius, modes.max_real_s_1_s, modes.unstable_modes,
+                              modes.min_damping,
+                              modes.least_damped_freq_rad_s)]
+
+
 def _fmt(v) -> str:
     if isinstance(v, str):
         return v
@@ -138,10 +159,13 @@ def run_scenario(scenario: Scenario, plant_name: str, out_dir: str | Path, progr
     n_steps = int(round(scenario.duration_s / DT_S))
     applied = set()
     rudder, aileron = 1.0, 1.0
-    with open(out / "history.csv", "w", newline="") as fh, open(out / "timing.csv", "w", newline="") as th:
+    with open(out / "history.csv", "w", newline="") as fh, open(out / "timing.csv", "w", newline="") as th, \
+            open(out / "modes.csv", "w", newline="") as mh:
         writer, timing = csv.writer(fh, lineterminator="\n"), csv.writer(th, lineterminator="\n")
+        modes = csv.writer(mh, lineterminator="\n")
         writer.writerow(COLUMNS)
         timing.writerow(TIMING_COLUMNS)
+        modes.writerow(MODES_COLUMNS)
         try:
             for k in range(n_steps):
                 t = k * DT_S
@@ -172,10 +196,13 @@ def run_scenario(scenario: Scenario, plant_name: str, out_dir: str | Path, progr
                     state.surfaces_saturated)])
                 tm = step.timings_ms
                 timing.writerow([_fmt(t)] + [f"{tm[k]:.4f}" for k in ("linearize", "lq", "limiter", "lp_solve", "total")])
+                if k % MODES_EVERY_STEPS == 0:
+                    modes.writerow(_modes_row(ctl, derivatives_for(rudder, aileron), state, pilot.p_rad_s != 0.0))
                 state = plant.step(step.command, DT_S)
                 if (k + 1) % FLUSH_EVERY_STEPS == 0:
                     fh.flush()
                     th.flush()
+                    mh.flush()
                     if progress:
                         progress(plant_name, (k + 1) * DT_S, scenario.duration_s)
         except PlantDivergence as exc:

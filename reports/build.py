@@ -39,7 +39,9 @@ def load_run(path: Path) -> dict:
     hist = path / "history.csv"
     df = pd.read_csv(hist) if hist.exists() and hist.stat().st_size else pd.DataFrame()
     metrics = json.loads((path / "metrics.json").read_text()) if (path / "metrics.json").exists() else {}
-    return {"path": path, "info": info, "df": df, "metrics": metrics,
+    modes_csv = path / "modes.csv"
+    modes = pd.read_csv(modes_csv) if modes_csv.exists() and modes_csv.stat().st_size else pd.DataFrame()
+    return {"path": path, "info": info, "df": df, "modes": modes, "metrics": metrics,
             "scenario": info["scenario"]["name"], "plant": info["plant"]}
 
 
@@ -145,6 +147,15 @@ def _scenario_figures(name: str, runs: list[dict]) -> list[tuple[str, Figure]]:
             ("Q (rad/s)", [("q_rad_s", "Q")], [])], f"{name}: angular rates")))
     figs.append(("surface deflection rates with the +/-1 rad/s limit; LP relaxation", _overlay(runs, [rates, eps],
                                                                                             f"{name}: rates and LP")))
+    with_modes = [{**r, "df": r["modes"]} for r in runs if not r["modes"].empty]
+    if with_modes:
+        damping_min = [c["threshold"] for r in runs for c in r["metrics"].get("claims", [])
+                       if c["claim_id"] == "closed_loop_damped"][:1]
+        figs.append(("frozen-time closed loop every 0.1 s (the law around the reduced model of the aircraft as "
+                     "damaged): least damping ratio and largest pole real part", _overlay(with_modes, [
+                         ("least damping ratio (-)", [("min_damping", "zeta min")], damping_min),
+                         ("max Re(s) (1/s)", [("max_real_s_1_s", "max Re s")], [0.0])],
+                         f"{name}: frozen-time closed-loop poles")))
     by_plant = {r["plant"]: r for r in runs}
     if "truth" in by_plant and "jsbsim" in by_plant:
         figs.append(("difference plots, JSBSim − truth", _difference_figure(by_plant["truth"], by_plant["jsbsim"], name)))

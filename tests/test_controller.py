@@ -12,6 +12,7 @@ from scipy.signal import cont2discrete
 
 from aircraft import reduced_model
 from aircraft.truth_plant import TruthModelPlant
+from controller.analysis import closed_loop_matrix, first_move_gains, frozen_closed_loop
 from controller.design_model import continuous_augmented, discretize
 from controller.law import PilotCommand, RecedingHorizonController
 from controller.limiter import CommandLimiter, LimiterError
@@ -138,8 +139,8 @@ def test_lq_with_reference_trajectory_equals_independent_qp(derivatives):
     traj = np.column_stack([-1.0 * rise, 0.1 * rise, 0.02 * rise])
     ours = lq.solve(model, lin, xi0, z0, traj, roll_stick=False)
     ref = _qp_first_move(dataclasses.replace(settings, weights=dataclasses.replace(
-        settings.weights, q_qdot_s4=settings.weights.q_qdot_s4 * settings.weights.accel_scale_without_roll_stick,
-        q_rdot_s4=settings.weights.q_rdot_s4 * settings.weights.accel_scale_without_roll_stick)),
+        settings.weights, q_qdot_s4=settings.weights.q_qdot_s4 * settings.weights.qdot_scale_without_roll_stick,
+        q_rdot_s4=settings.weights.q_rdot_s4 * settings.weights.rdot_scale_without_roll_stick)),
         lin, model, xi0, z0, traj)
     assert np.allclose(ours.u_rad[0], ref[0], rtol=1e-4, atol=1e-6), (ours.u_rad[0], ref[0])
     held = np.array([-1.5, 0.02, -0.01])
@@ -255,3 +256,48 @@ def test_constant_alpha_command_zero_steady_state_error(trim, derivatives_for):
     hist = _closed_loop(derivatives_for, trim, lambda t, s: PilotCommand(0.0, target, 0.0), 5.0)
     final = np.array([s.alpha_stab_rad for s in hist[-50:]])
     assert np.max(np.abs(final - target)) < math.radians(0.02)
+
+
+def test_closed_loop_matrix_predicts_one_step_of_the_law(derivatives, derivatives_for):
+    """The frozen-time closed loop equals: law's first move, plant model step, integrator update."""
+    settings = ControllerSettings()
+    lq = HorizonLQ(settings)
+    dt = settings.dt_s
+    x, theta, phi, u = next(_random_states(1, seed=21))
+    lin = linearize(derivatives, x, theta, phi)
+    model = discretize(lin, settings.actuator_tau_s, dt)
+    plant = discretize(linearize(derivatives_for(0.5, 1.0), x, theta, phi), settings.actuator_tau_s, dt)
+    f, fz = first_move_gains(lq, model, lin, roll_stick=True)
+    acl = closed_loop_matrix(f, fz, plant, dt)
+    r = np.array([-0.5, 0.01, 0.0])
+
+    def one_step(xi, z):
+        u0 = lq.solve(model, lin, xi, z, r, roll_stick=True).u_rad[0]
+        xi_next = plant.ad @ xi + plant.bd @ u0 + plant.cd
+        return np.concatenate([xi_next, z + dt * (r - xi_next[[0, 3, 4]])])
+
+    rng = np.random.default_rng(4)
+    s0 = np.concatenate([x, u, [0.01, -0.02, 0.005]])
+    for _ in range(3):
+        ds = rng.normal(scale=0.01, size=11)
+        assert np.allclose(one_step(*np.split(s0 + ds, [8])) - one_step(*np.split(s0, [8])), acl @ ds, atol=1e-10)
+
+
+def test_closed_loop_analysis_flags_the_lateral_divergence_we_flew(derivatives_for):
+    """After the roll with 50 % rudder loss (controller told), lowering the yaw-acceleration penalty
+    off the roll stick to a tenth made a ~5 rad/s lateral oscillation grow on the truth model (beta
+    peak-to-peak 0.44 -> 0.78 deg over 8 s). The frozen-time analysis must see that, and see the
+    default settings damped."""
+    damaged = derivatives_for(0.5, 1.0)
+    x, theta, phi = np.zeros(5), 0.0, math.radians(-72.0)
+    results = {}
+    for rdot_scale in (0.1, Weights().rdot_scale_without_roll_stick):
+        settings = ControllerSettings(weights=Weights(rdot_scale_without_roll_stick=rdot_scale))
+        lin = linearize(damaged, x, theta, phi)
+        model = discretize(lin, settings.actuator_tau_s, settings.dt_s)
+        results[rdot_scale] = frozen_closed_loop(HorizonLQ(settings), model, lin, model, roll_stick=False)
+    low = results[0.1]
+    assert low.min_damping < 0 and low.max_real_s_1_s > 0 and low.unstable_modes == 2
+    assert 4.0 < low.least_damped_freq_rad_s < 6.0  # the ~1.3-s period seen in the time history
+    default = results[Weights().rdot_scale_without_roll_stick]
+    assert default.min_damping >= 0.1 and default.max_real_s_1_s < 0 and default.unstable_modes == 0

@@ -1,0 +1,86 @@
+"""Frozen-time closed-loop analysis of the receding-horizon law (evidence, not control).
+
+At one operating point the law's first move is affine in the design state and the
+integrators, u_0 = F xi + F_z z + g (lq.py; the optimum is linear in the data), so F and
+F_z follow exactly from unit solves. With the integrator update of law.py,
+z_k = z_{k-1} + dt (r - C x_k), and a plant model xi_{k+1} = Ad xi + Bd u + cd, the
+closed loop in (xi, z) (11 states) is
+
+    xi_{k+1} = (Ad + Bd F) xi_k + Bd F_z z_k                      + const
+    z_{k+1}  = -dt C (Ad + Bd F) xi_k + (I - dt C Bd F_z) z_k      + const
+
+The plant model may differ from the controller's (a failure the controller does not
+know of). Eigenvalues are per control step; s = ln(lambda) / dt gives the equivalent
+continuous poles (1/s), damping ratio -Re(s)/|s|.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from controller.design_model import N_XI, DiscreteModel
+from controller.linearization import Linearization
+from controller.lq import TRACKED_ROWS, HorizonLQ
+
+MARGINAL = 1e-9  # |lambda| - 1 below which a pole counts as on the unit circle
+
+@dataclass(frozen=True)
+class ClosedLoopModes:
+    """eigenvalues: (11,) discrete-time closed-loop poles. s_1_s: ln(lambda)/dt (1/s).
+    spectral_radius: max |lambda| (< 1 is stable). unstable_modes: count of |lambda| > 1 + MARGINAL
+    (a pole on the unit circle to rounding, e.g. an integrator driving a dead surface, is marginal:
+    not counted here, but max_real_s_1_s is then ~0, not < 0).
+    max_real_s_1_s: max Re(s) = ln(spectral radius)/dt (1/s; < 0 is stable; its inverse is the
+    slowest mode's time constant, or the divergence's e-folding time when positive).
+    min_damping: least damping ratio of the oscillatory modes (|Im s| > 1e-6 rad/s), NaN if none.
+    least_damped_freq_rad_s: |Im s| of that mode (rad/s)."""
+
+    eigenvalues: np.ndarray
+    s_1_s: np.ndarray
+    spectral_radius: float
+    max_real_s_1_s: float
+    unstable_modes: int
+    min_damping: float
+    least_damped_freq_rad_s: float
+
+
+def first_move_gains(lq: HorizonLQ, model: DiscreteModel, lin: Linearization,
+                     roll_stick: bool) -> tuple[np.ndarray, np.ndarray]:
+    """(F 3x8, F_z 3x3): d(u_0)/d(xi) and d(u_0)/d(z) of the law at this linearization."""
+    zero_xi, zero_z, r = np.zeros(N_XI), np.zeros(3), np.zeros(3)
+    base = lq.solve(model, lin, zero_xi, zero_z, r, roll_stick).u_rad[0]
+    f = np.column_stack([lq.solve(model, lin, e, zero_z, r, roll_stick).u_rad[0] - base for e in np.eye(N_XI)])
+    fz = np.column_stack([lq.solve(model, lin, zero_xi, e, r, roll_stick).u_rad[0] - base for e in np.eye(3)])
+    return f, fz
+
+
+def closed_loop_matrix(f: np.ndarray, fz: np.ndarray, plant: DiscreteModel, dt_s: float) -> np.ndarray:
+    """The (11, 11) map (xi_k, z_k) -> (xi_{k+1}, z_{k+1}) of the module docstring."""
+    c = np.zeros((3, N_XI))
+    c[[0, 1, 2], list(TRACKED_ROWS)] = 1.0
+    axx = plant.ad + plant.bd @ f
+    axz = plant.bd @ fz
+    return np.block([[axx, axz], [-dt_s * c @ axx, np.eye(3) - dt_s * c @ axz]])
+
+
+def frozen_closed_loop(lq: HorizonLQ, model: DiscreteModel, lin: Linearization, plant: DiscreteModel,
+                       roll_stick: bool) -> ClosedLoopModes:
+    """Poles of the law designed on (model, lin) closing the loop around ``plant``."""
+    dt = model.dt_s
+    f, fz = first_move_gains(lq, model, lin, roll_stick)
+    lam = np.linalg.eigvals(closed_loop_matrix(f, fz, plant, dt))
+    s = np.log(lam.astype(complex)) / dt
+    mag = np.abs(s)
+    oscillatory = np.abs(s.imag) > 1e-6
+    damping = np.where(mag > 0, -s.real / np.where(mag > 0, mag, 1.0), 1.0)
+    if oscillatory.any():
+        i = int(np.flatnonzero(oscillatory)[np.argmin(damping[oscillatory])])
+        zeta, freq = float(damping[i]), float(abs(s[i].imag))
+    else:
+        zeta, freq = float("nan"), float("nan")
+    return ClosedLoopModes(eigenvalues=lam, s_1_s=s, spectral_radius=float(np.max(np.abs(lam))),
+                           max_real_s_1_s=float(np.max(s.real)), unstable_modes=int(np.sum(np.abs(lam) > 1.0 + MARGINAL)), min_damping=zeta,
+                           least_damped_freq_rad_s=freq)
+
