@@ -1,7 +1,9 @@
 """Benchmark: fly the paper's roll on the truth model and time each controller stage.
 
-Prints, per controller step, median / p95 / max of linearize (incl. discretization),
-LQ, limiter and total in ms, how many steps needed the LP and the LP solve time when
+Prints, per controller step, median / p95 / p99 / max of linearize (incl. prefilters and
+discretization), LQ, limiter and total wall time in ms, the step's CPU time on this thread
+(wall time spikes that CPU time does not show are the OS or hypervisor preempting the
+process, not the control law), how many steps needed the LP and the LP solve time when
 active. Speed is measured here, never asserted in tests.
 """
 
@@ -9,6 +11,7 @@ from __future__ import annotations
 
 import functools
 import platform
+import time
 
 import numpy as np
 
@@ -25,7 +28,7 @@ def run_bench(repeats: int = 3) -> dict:
     trim = trim_level_turn(s.condition)
     src = functools.lru_cache(maxsize=None)(lambda r, a: extract(trim, r, a))
     stages = {"linearize": [], "lq": [], "limiter": [], "total": []}
-    lp_active, lp_ms = 0, []
+    lp_active, lp_ms, cpu_ms = 0, [], []
     for _ in range(repeats):
         plant = TruthModelPlant(src)
         state = plant.reset(trim)
@@ -37,7 +40,9 @@ def run_bench(repeats: int = 3) -> dict:
             if abs(t - s.failures[0].t_s) < 1e-9:
                 plant.apply_failure("rudder", s.failures[0].fraction)
                 ctl.notify_failure(t, s.failures[0].fraction, 1.0)
+            cpu0 = time.thread_time()
             step = ctl.step(state, PilotCommand(*s.pilot(t, beta0)))
+            cpu_ms.append(1e3 * (time.thread_time() - cpu0))
             for key in stages:
                 stages[key].append(step.timings_ms[key])
             if step.limiter.status not in ("inactive", "disabled"):
@@ -53,6 +58,9 @@ def run_bench(repeats: int = 3) -> dict:
         v = np.array(vals)
         out[key] = (float(np.median(v)), float(np.percentile(v, 95)), float(v.max()))
         print(f"{key:12s} {out[key][0]:10.3f} {out[key][1]:10.3f} {np.percentile(v, 99):10.3f} {out[key][2]:10.3f}")
+    v = np.array(cpu_ms)
+    print(f"{'total (CPU)':12s} {np.median(v):10.3f} {np.percentile(v, 95):10.3f} {np.percentile(v, 99):10.3f} "
+          f"{v.max():10.3f}   <- this thread's CPU time: what wall time is when the OS does not preempt")
     print(f"LP needed on {lp_active} of {n} steps ({100.0 * lp_active / n:.1f} %)")
     if lp_ms:
         v = np.array(lp_ms)
