@@ -13,6 +13,12 @@ numbers, so vvroll uses the following documented model.
   ``scale = 1 - share * (1 - a)`` where ``share`` is the fin's fraction of the
   total derivative (values in :data:`FIN_SHARE`).
 
+* Elevator (all-moving horizontal tail): with effectiveness ``e`` the tail's aero
+  tables (CDDh, CLDh, Cm) are read at ``e * delta_e`` instead of ``delta_e``, as if
+  the deflection were that much less effective (e.g. one of the two stabilators
+  stuck at 0: e ~ 0.5 in pitch; the roll moment of the asymmetry is not modelled).
+* Aileron: every aileron-driven coefficient scales with the effectiveness.
+
 Assumptions (not measured, stated here so a reviewer can change them):
 RUDDER_TO_FIN_AREA_RATIO = 0.213 (rudder 11.65 ft^2 of the 54.75 ft^2 fin, the
 figures commonly quoted for the F-16A; the JSBSim model carries only the fin area).
@@ -28,10 +34,15 @@ so the 7-state truth model and the JSBSim F-16 fly the same failure.
 
 from __future__ import annotations
 
+import dataclasses
 import xml.etree.ElementTree as ET
+from dataclasses import dataclass
 
 RUDDER_AREA_PROPERTY = "damage/rudder-area-fraction"
 AILERON_EFFECTIVENESS_PROPERTY = "damage/aileron-effectiveness"
+ELEVATOR_EFFECTIVENESS_PROPERTY = "damage/elevator-effectiveness"
+ELEVATOR_POSITION_PROPERTY = "fcs/elevator-pos-rad"  # what the actuator writes
+EFFECTIVE_ELEVATOR_PROPERTY = "damage/elevator-effective-rad"  # what the tail's aero tables read
 
 RUDDER_TO_FIN_AREA_RATIO = 0.213
 
@@ -68,7 +79,33 @@ AERO_FUNCTION_SCALES = {
     "aero/coefficient/Cnda_M": AILERON_EFFECTIVENESS_PROPERTY,
 }
 
-SURFACES = ("rudder", "aileron")
+SURFACES = ("rudder", "aileron", "elevator")
+_PROPERTY = {"rudder": RUDDER_AREA_PROPERTY, "aileron": AILERON_EFFECTIVENESS_PROPERTY,
+             "elevator": ELEVATOR_EFFECTIVENESS_PROPERTY}
+
+
+@dataclass(frozen=True)
+class Damage:
+    """Remaining fraction of each surface, 1 = intact: rudder area, aileron and elevator
+    effectiveness (dimensionless, each in [0, 1]). Hashable: a derivative source caches on it."""
+
+    rudder: float = 1.0
+    aileron: float = 1.0
+    elevator: float = 1.0
+
+    def __post_init__(self):
+        for surface in SURFACES:
+            validate_fraction(surface, getattr(self, surface))
+
+    def with_surface(self, surface: str, fraction: float) -> "Damage":
+        """This damage state with ``surface`` set to ``fraction`` (validated)."""
+        validate_fraction(surface, fraction)
+        return dataclasses.replace(self, **{surface: float(fraction)})
+
+    def properties(self) -> dict[str, float]:
+        """JSBSim damage property -> value."""
+        return {_PROPERTY[s]: getattr(self, s) for s in SURFACES}
+
 
 
 def fin_scale(key: str, rudder_area_fraction: float) -> float:
@@ -101,4 +138,16 @@ def validate_fraction(surface: str, fraction: float) -> None:
 
 def property_for(surface: str) -> str:
     """JSBSim property holding the remaining fraction of ``surface``."""
-    return RUDDER_AREA_PROPERTY if surface == "rudder" else AILERON_EFFECTIVENESS_PROPERTY
+    validate_fraction(surface, 1.0)
+    return _PROPERTY[surface]
+
+
+def effective_elevator_expression() -> ET.Element:
+    """JSBSim function body: elevator effectiveness x elevator position (rad)."""
+    body = ET.Element("product")
+    ET.SubElement(body, "property").text = ELEVATOR_EFFECTIVENESS_PROPERTY
+    ET.SubElement(body, "property").text = ELEVATOR_POSITION_PROPERTY
+    return body
+
+
+INTACT = Damage()

@@ -35,6 +35,7 @@ class Provenance:
     jsbsim_version: str
     rudder_area_fraction: float = 1.0
     aileron_effectiveness: float = 1.0
+    elevator_effectiveness: float = 1.0
     trim_alpha_body_rad: float = 0.0
     steps: dict = field(default_factory=dict)
     method: str = "central differences of JSBSim aero forces/moments at the trim point"

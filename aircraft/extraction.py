@@ -85,14 +85,11 @@ class _Evaluator:
         ])
 
 
-def extract(trim: Trim, rudder_area_fraction: float = 1.0, aileron_effectiveness: float = 1.0,
-            fdm=None) -> DerivativeSet:
-    """Derivative set at ``trim`` for the given damage state (1.0 = intact)."""
-    damage.validate_fraction("rudder", rudder_area_fraction)
-    damage.validate_fraction("aileron", aileron_effectiveness)
+def extract(trim: Trim, state: damage.Damage = damage.INTACT, fdm=None) -> DerivativeSet:
+    """Derivative set at ``trim`` for the damage ``state`` (default intact)."""
     fdm = fdm or jsbsim_fdm.new_fdm()
-    fdm[damage.RUDDER_AREA_PROPERTY] = rudder_area_fraction
-    fdm[damage.AILERON_EFFECTIVENESS_PROPERTY] = aileron_effectiveness
+    for name, value in state.properties().items():
+        fdm[name] = value
     ev = _Evaluator(fdm, trim)
     p0, q0, r0 = trim.rates_stab_rad_s
     x0 = np.array([p0, q0, r0, 0.0, trim.beta_rad, *trim.surfaces_rad])
@@ -142,7 +139,8 @@ def extract(trim: Trim, rudder_area_fraction: float = 1.0, aileron_effectiveness
         c_l_pq=c["c2"], c_l_qr=c["c1"], c_m_pr=c["c5"], c_m_p2=c["c6"], c_n_pq=c["c8"],
         provenance=Provenance(
             flight_condition=trim.condition.to_dict(), jsbsim_version=jsbsim_fdm.jsbsim_version(),
-            rudder_area_fraction=rudder_area_fraction, aileron_effectiveness=aileron_effectiveness,
+            rudder_area_fraction=state.rudder, aileron_effectiveness=state.aileron,
+            elevator_effectiveness=state.elevator,
             trim_alpha_body_rad=trim.alpha_body_rad,
             steps={"rate_rad_s": RATE_STEP_RAD_S, "angle_rad": ANGLE_STEP_RAD, "surface_rad": SURFACE_STEP_RAD}),
     )

@@ -22,10 +22,11 @@ committed. What changes, and why:
 * Speedbrake held retracted (0); gear up; pushback and hook systems removed.
 * The throttle channel (``fcs/throttle-cmd-norm`` x 2 -> ``fcs/throttle-pos-norm``,
   values above 1 light the afterburner) is kept as in the stock model.
-* Damage: ``damage/rudder-area-fraction`` (1 = intact) and
-  ``damage/aileron-effectiveness`` (1 = intact) are declared with defaults and
-  scale the aero functions listed in :mod:`aircraft.damage`. They may be changed
-  at any instant of a run.
+* Damage: ``damage/rudder-area-fraction``, ``damage/aileron-effectiveness`` and
+  ``damage/elevator-effectiveness`` (1 = intact) are declared with defaults; the first
+  two scale the aero functions listed in :mod:`aircraft.damage`, the third feeds
+  ``damage/elevator-effective-rad``, which the tail's aero tables read in place of
+  ``fcs/elevator-pos-rad``. They may be changed at any instant of a run.
 """
 
 from __future__ import annotations
@@ -48,6 +49,7 @@ LEF_ALPHA_GAIN = 1.38  # deg/deg == rad/rad
 LEF_QBAR_PS_GAIN_DEG = -9.05
 LEF_BIAS_DEG = 1.45
 LEF_MAX_DEG = 25.0
+ELEVATOR_TABLES = 3  # CDDh, CLDh and the pitching-moment table of the stock f16.xml
 
 
 def stock_model_path() -> Path:
@@ -107,8 +109,8 @@ def _flight_control() -> ET.Element:
     # JSBSim built-ins (FGFCS); the other two must be declared here.
     for name in ("fcs/aileron-pos-rad", "fcs/flaperon-mix-rad"):
         fc.append(_prop(name, 0.0))
-    fc.append(_prop(damage.RUDDER_AREA_PROPERTY, 1.0))
-    fc.append(_prop(damage.AILERON_EFFECTIVENESS_PROPERTY, 1.0))
+    for name in damage.INTACT.properties():
+        fc.append(_prop(name, 1.0))
 
     ch = ET.SubElement(fc, "channel", {"name": "Throttle"})
     gain = ET.SubElement(ch, "pure_gain", {"name": "fcs/throttle1"})
@@ -122,6 +124,7 @@ def _flight_control() -> ET.Element:
     ch = ET.SubElement(fc, "channel", {"name": "Damage"})
     for prop_name, expr in damage.scale_expressions().items():
         ch.append(_fcs_function(prop_name, expr))
+    ch.append(_fcs_function(damage.EFFECTIVE_ELEVATOR_PROPERTY, damage.effective_elevator_expression()))
     return fc
 
 
@@ -148,6 +151,12 @@ def build_variant_tree() -> ET.ElementTree:
         if product is None:
             raise RuntimeError(f"aero function {fn_name!r} is not a product; cannot scale it")
         product.append(_property_ref(scale_prop))
+    lookups = [v for v in aero.iter("independentVar") if (v.text or "").strip() == damage.ELEVATOR_POSITION_PROPERTY]
+    if len(lookups) != ELEVATOR_TABLES:
+        raise RuntimeError(f"stock F-16 model reads {damage.ELEVATOR_POSITION_PROPERTY} in {len(lookups)} aero "
+                           f"tables, expected {ELEVATOR_TABLES}; the damage model does not match this jsbsim version")
+    for v in lookups:
+        v.text = damage.EFFECTIVE_ELEVATOR_PROPERTY
     return tree
 
 

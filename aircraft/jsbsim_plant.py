@@ -46,13 +46,13 @@ class JSBSimPlant:
         return self.state()
 
     def apply_failure(self, surface: str, fraction: float) -> None:
-        """Set the remaining fraction of a surface (rudder area, aileron effectiveness)."""
+        """Set the remaining fraction of a surface (rudder area, aileron or elevator effectiveness)."""
         damage.validate_fraction(surface, fraction)
         self.fdm[damage.property_for(surface)] = fraction
 
     def clear_failures(self) -> None:
-        for surface in damage.SURFACES:
-            self.fdm[damage.property_for(surface)] = 1.0
+        for name, value in damage.INTACT.properties().items():
+            self.fdm[name] = value
 
     def step(self, command: SurfaceCommand, duration_s: float) -> PlantState:
         """Hold ``command`` (rad) for ``duration_s`` and return the state at the end."""

@@ -20,14 +20,14 @@ from aircraft.condition import PlantDivergence, PlantState, SurfaceCommand
 from aircraft.derivatives import DerivativeSet
 from aircraft.trim import Trim
 
-DerivativeSource = Callable[[float, float], DerivativeSet]  # (rudder fraction, aileron fraction) -> set
+DerivativeSource = Callable[[damage.Damage], DerivativeSet]  # damage state -> derivative set
 
 ALPHA_STAB_MAX_RAD = math.radians(30.0)
 BETA_MAX_RAD = math.radians(30.0)
 
 
 class TruthModelPlant:
-    """Plant interface over the reduced model; ``derivatives_for(1, 1)`` is the intact set."""
+    """Plant interface over the reduced model; ``derivatives_for(damage.INTACT)`` is the intact set."""
 
     name = "truth"
 
@@ -36,8 +36,8 @@ class TruthModelPlant:
         self.derivatives_for = derivatives_for
         self.dt_s = dt_s
         self.actuators = Actuators(actuators or ActuatorSettings())
-        self.fractions = {"rudder": 1.0, "aileron": 1.0}
-        self.derivatives = derivatives_for(1.0, 1.0)
+        self.damage = damage.INTACT
+        self.derivatives = derivatives_for(damage.INTACT)
         self.x = np.zeros(7)
         self.t_s = 0.0
         self.trim: Trim | None = None
@@ -56,13 +56,13 @@ class TruthModelPlant:
         return self.state()
 
     def apply_failure(self, surface: str, fraction: float) -> None:
-        damage.validate_fraction(surface, fraction)
-        self.fractions[surface] = fraction
-        self.derivatives = self.derivatives_for(self.fractions["rudder"], self.fractions["aileron"])
+        """Set the remaining fraction of ``surface`` (see aircraft.damage); switches the derivative set."""
+        self.damage = self.damage.with_surface(surface, fraction)
+        self.derivatives = self.derivatives_for(self.damage)
 
     def clear_failures(self) -> None:
-        self.fractions = {"rudder": 1.0, "aileron": 1.0}
-        self.derivatives = self.derivatives_for(1.0, 1.0)
+        self.damage = damage.INTACT
+        self.derivatives = self.derivatives_for(damage.INTACT)
 
     def _surfaces_at(self, start: np.ndarray, cmd: np.ndarray, t: float) -> np.ndarray:
         return cmd + (start - cmd) * np.exp(-t / self.actuators.tau)

@@ -19,6 +19,7 @@ from typing import Callable
 import numpy as np
 
 from aircraft.condition import PlantState, SurfaceCommand
+from aircraft.damage import INTACT, Damage
 from aircraft.derivatives import DerivativeSet
 from controller.design_model import discretize
 from controller.limiter import CommandLimiter, LimiterResult
@@ -27,7 +28,7 @@ from controller.lq import HorizonLQ, HorizonSolution
 from controller.prefilters import FirstOrderFilter, RollFlyingQualitiesFilter
 from controller.settings import ControllerSettings
 
-DerivativeSource = Callable[[float, float], DerivativeSet]  # (rudder, aileron fraction) -> set
+DerivativeSource = Callable[[Damage], DerivativeSet]  # damage state -> derivative set
 
 
 @dataclass(frozen=True)
@@ -80,27 +81,27 @@ class RecedingHorizonController:
 
     def reset(self, pilot: PilotCommand) -> None:
         """Zero the integrators, start the prefilters at the given commands, intact model."""
-        self.derivatives = self.derivatives_for(1.0, 1.0)
+        self.derivatives = self.derivatives_for(INTACT)
         self.z = np.zeros(3)
         self.last_reference: np.ndarray | None = None
         self.roll_filter.reset(pilot.p_rad_s)
         self.alpha_filter.reset(pilot.alpha_stab_rad)
         self.beta_filter.reset(pilot.beta_rad)
-        self.pending_failure: tuple[float, float, float] | None = None
+        self.pending_failure: tuple[float, Damage] | None = None  # (time it is learnt, s; damage)
         self.model_failed = False
 
-    def notify_failure(self, t_s: float, rudder_fraction: float, aileron_fraction: float) -> None:
-        """The plant was damaged at t_s; what the model learns depends on failure_knowledge."""
+    def notify_failure(self, t_s: float, state: Damage) -> None:
+        """The plant's damage became ``state`` at t_s; what the model learns depends on
+        failure_knowledge."""
         mode = self.settings.failure_knowledge
         if mode == "never":
             return
         delay = self.settings.failure_delay_s if mode == "delayed" else 0.0
-        self.pending_failure = (t_s + delay, rudder_fraction, aileron_fraction)
+        self.pending_failure = (t_s + delay, state)
 
     def _update_model(self, t_s: float) -> None:
         if self.pending_failure and t_s + 1e-9 >= self.pending_failure[0]:
-            _, rudder, aileron = self.pending_failure
-            self.derivatives = self.derivatives_for(rudder, aileron)
+            self.derivatives = self.derivatives_for(self.pending_failure[1])
             self.pending_failure = None
             self.model_failed = True
 

@@ -15,6 +15,7 @@ import time
 
 import numpy as np
 
+from aircraft.damage import INTACT
 from aircraft.extraction import extract
 from aircraft.trim import trim_level_turn
 from aircraft.truth_plant import TruthModelPlant
@@ -26,7 +27,7 @@ from harness.run import DT_S, controller_settings
 def run_bench(repeats: int = 3) -> dict:
     s = scen.resolve("vv-roll-rudder-failure")
     trim = trim_level_turn(s.condition)
-    src = functools.lru_cache(maxsize=None)(lambda r, a: extract(trim, r, a))
+    src = functools.lru_cache(maxsize=None)(lambda state: extract(trim, state))
     stages = {"linearize": [], "lq": [], "limiter": [], "total": []}
     lp_active, lp_ms, cpu_ms = 0, [], []
     for _ in range(repeats):
@@ -37,9 +38,10 @@ def run_bench(repeats: int = 3) -> dict:
         ctl.reset(PilotCommand(state.p_stab_rad_s, state.alpha_stab_rad, beta0))
         for k in range(int(round(s.duration_s / DT_S))):
             t = k * DT_S
-            if abs(t - s.failures[0].t_s) < 1e-9:
-                plant.apply_failure("rudder", s.failures[0].fraction)
-                ctl.notify_failure(t, s.failures[0].fraction, 1.0)
+            failure = s.failures[0]
+            if abs(t - failure.t_s) < 1e-9:
+                plant.apply_failure(failure.surface, failure.fraction)
+                ctl.notify_failure(t, INTACT.with_surface(failure.surface, failure.fraction))
             cpu0 = time.thread_time()
             step = ctl.step(state, PilotCommand(*s.pilot(t, beta0)))
             cpu_ms.append(1e3 * (time.thread_time() - cpu0))

@@ -81,16 +81,21 @@ def cmd_trim(args) -> int:
 
 
 def cmd_derivatives(args) -> int:
+    from aircraft.damage import Damage
     from aircraft.derivatives import UNITS
     from aircraft.extraction import extract
-    if not 0.0 <= args.rudder_area_fraction <= 1.0:
-        raise UserError(f"--rudder-area-fraction must be within [0, 1], got {args.rudder_area_fraction}")
-    ds = extract(_trim(_condition(args)), rudder_area_fraction=args.rudder_area_fraction)
+    try:
+        state = Damage(args.rudder_area_fraction, args.aileron_effectiveness, args.elevator_effectiveness)
+    except ValueError as exc:
+        raise UserError(str(exc)) from None
+    ds = extract(_trim(_condition(args)), state)
     if args.json:
         print(ds.to_json())
         return 0
-    print(f"# derivative set at {ds.provenance.flight_condition}, rudder area fraction "
-          f"{ds.provenance.rudder_area_fraction}, jsbsim {ds.provenance.jsbsim_version}")
+    pv = ds.provenance
+    print(f"# derivative set at {pv.flight_condition}, rudder area fraction {pv.rudder_area_fraction}, "
+          f"aileron effectiveness {pv.aileron_effectiveness}, elevator effectiveness {pv.elevator_effectiveness}, "
+          f"jsbsim {pv.jsbsim_version}")
     for k, v in ds.coefficients().items():
         print(f"{k:18s} {v: .6g} {UNITS[k]}")
     return 0
@@ -109,6 +114,8 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("derivatives", help="extract the paper's stability-axis derivative set from JSBSim")
     _add_condition_flags(p)
     p.add_argument("--rudder-area-fraction", type=float, default=1.0, help="remaining rudder area (1 = intact)")
+    p.add_argument("--aileron-effectiveness", type=float, default=1.0, help="remaining aileron effectiveness")
+    p.add_argument("--elevator-effectiveness", type=float, default=1.0, help="remaining elevator effectiveness")
     p.add_argument("--json", action="store_true", help="machine-readable JSON")
     p.set_defaults(func=cmd_derivatives)
 

@@ -30,6 +30,7 @@ from pathlib import Path
 import numpy as np
 
 from aircraft.condition import PlantDivergence
+from aircraft.damage import INTACT
 from aircraft.extraction import extract
 from aircraft.jsbsim_plant import JSBSimPlant
 from aircraft.trim import trim_level_turn
@@ -139,7 +140,7 @@ def run_scenario(scenario: Scenario, plant_name: str, out_dir: str | Path, progr
     out.mkdir(parents=True, exist_ok=True)
     started = time.perf_counter()
     trim = trim_level_turn(scenario.condition)
-    derivatives_for = functools.lru_cache(maxsize=None)(lambda rudder, aileron: extract(trim, rudder, aileron))
+    derivatives_for = functools.lru_cache(maxsize=None)(lambda state: extract(trim, state))
     plant = TruthModelPlant(derivatives_for) if plant_name == "truth" else JSBSimPlant()
     settings = controller_settings(scenario)
     ctl = RecedingHorizonController(settings, derivatives_for)
@@ -150,7 +151,7 @@ def run_scenario(scenario: Scenario, plant_name: str, out_dir: str | Path, progr
     tau = np.asarray(plant.actuators.settings.tau_s)
     run_info = {"scenario": asdict(scenario), "plant": plant_name, "trim": trim.to_dict(),
                 "initial_state": {k: v for k, v in asdict(state).items() if k != "extra"},
-                "derivatives": json.loads(derivatives_for(1.0, 1.0).to_json()),
+                "derivatives": json.loads(derivatives_for(INTACT).to_json()),
                 "controller_settings": settings.to_dict(), "versions": versions(), "seed": scenario.seed,
                 "scenario_sha256": scenario_digest(scenario), "dt_s": DT_S, "plant_dt_s": plant.dt_s,
                 "status": "running"}
@@ -158,7 +159,7 @@ def run_scenario(scenario: Scenario, plant_name: str, out_dir: str | Path, progr
     status, message = "completed", "completed"
     n_steps = int(round(scenario.duration_s / DT_S))
     applied = set()
-    rudder, aileron = 1.0, 1.0
+    damage_state = INTACT
     with open(out / "history.csv", "w", newline="") as fh, open(out / "timing.csv", "w", newline="") as th, \
             open(out / "modes.csv", "w", newline="") as mh:
         writer, timing = csv.writer(fh, lineterminator="\n"), csv.writer(th, lineterminator="\n")
@@ -172,11 +173,8 @@ def run_scenario(scenario: Scenario, plant_name: str, out_dir: str | Path, progr
                 for i, f in enumerate(scenario.failures):
                     if i not in applied and t + 1e-9 >= f.t_s:
                         plant.apply_failure(f.surface, f.fraction)
-                        if f.surface == "rudder":
-                            rudder = f.fraction
-                        else:
-                            aileron = f.fraction
-                        ctl.notify_failure(t, rudder, aileron)
+                        damage_state = damage_state.with_surface(f.surface, f.fraction)
+                        ctl.notify_failure(t, damage_state)
                         applied.add(i)
                 pilot = PilotCommand(*scenario.pilot(t, beta0))
                 step = ctl.step(state, pilot)
@@ -197,7 +195,7 @@ def run_scenario(scenario: Scenario, plant_name: str, out_dir: str | Path, progr
                 tm = step.timings_ms
                 timing.writerow([_fmt(t)] + [f"{tm[k]:.4f}" for k in ("linearize", "lq", "limiter", "lp_solve", "total")])
                 if k % MODES_EVERY_STEPS == 0:
-                    modes.writerow(_modes_row(ctl, derivatives_for(rudder, aileron), state, pilot.p_rad_s != 0.0))
+                    modes.writerow(_modes_row(ctl, derivatives_for(damage_state), state, pilot.p_rad_s != 0.0))
                 state = plant.step(step.command, DT_S)
                 if (k + 1) % FLUSH_EVERY_STEPS == 0:
                     fh.flush()

@@ -15,7 +15,7 @@ A scenario file (TOML) looks like::
     alpha_deg = []                         # stability-axis alpha, added to its trim value (0)
     beta_deg = [{kind = "reverse_trim", start_s = 1.225}]   # added to the trim sideslip
     [[failures]]
-    surface = "rudder"                     # rudder (area) or aileron (effectiveness)
+    surface = "rudder"                     # rudder (area), aileron or elevator (effectiveness)
     fraction = 0.5
     t_s = 1.0
     [controller]
@@ -116,7 +116,8 @@ class Element:
 
 @dataclass(frozen=True)
 class Failure:
-    """surface: "rudder" (remaining area) or "aileron" (remaining effectiveness); fraction in [0, 1];
+    """surface: "rudder" (remaining area), "aileron" or "elevator" (remaining effectiveness; see
+    aircraft.damage); fraction in [0, 1];
     t_s: onset time (s)."""
 
     surface: str

@@ -5,6 +5,7 @@ import functools
 import pytest
 
 from aircraft.condition import FlightCondition
+from aircraft.damage import INTACT
 from aircraft.extraction import extract
 from aircraft.trim import trim_level_turn
 
@@ -16,9 +17,9 @@ def trim():
 
 @pytest.fixture(scope="session")
 def derivatives_for(trim):
-    return functools.lru_cache(maxsize=None)(lambda rudder, aileron: extract(trim, rudder, aileron))
+    return functools.lru_cache(maxsize=None)(lambda state: extract(trim, state))
 
 
 @pytest.fixture(scope="session")
 def derivatives(derivatives_for):
-    return derivatives_for(1.0, 1.0)
+    return derivatives_for(INTACT)

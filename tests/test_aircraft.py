@@ -8,6 +8,7 @@ import pytest
 
 from aircraft import damage, frames, jsbsim_fdm, reduced_model
 from aircraft.condition import EnvelopeError, FlightCondition, SurfaceCommand
+from aircraft.damage import INTACT, Damage
 from aircraft.derivatives import DerivativeSet
 from aircraft.extraction import stab_body_state
 from aircraft.jsbsim_plant import JSBSimPlant
@@ -154,11 +155,32 @@ def test_rudder_damage_halves_yawing_moment(trim, derivatives_for):
     intact = yaw_moment(1.0, dr) - yaw_moment(1.0, 0.0)
     damaged = yaw_moment(0.5, dr) - yaw_moment(0.5, 0.0)
     assert damaged / intact == pytest.approx(0.5, rel=1e-6)
-    assert derivatives_for(0.5, 1.0).c_n_dr / derivatives_for(1.0, 1.0).c_n_dr == pytest.approx(0.5, rel=1e-3)
+    assert derivatives_for(Damage(rudder=0.5)).c_n_dr / derivatives_for(INTACT).c_n_dr == pytest.approx(0.5, rel=1e-3)
     # the fin share: directional stability drops, but not to zero. N'_beta = c4 L_beta + c9 N_beta
     # mixes the C_n_beta and C_l_beta scales, so the primed ratio lies between the two.
-    ratio = derivatives_for(0.5, 1.0).c_n_beta / derivatives_for(1.0, 1.0).c_n_beta
+    ratio = derivatives_for(Damage(rudder=0.5)).c_n_beta / derivatives_for(INTACT).c_n_beta
     assert damage.fin_scale("Cnb", 0.5) < ratio < damage.fin_scale("Clb", 0.5)
+
+
+def test_elevator_damage_is_a_less_effective_deflection(trim, derivatives_for):
+    """Effectiveness e: the tail's tables see e * delta_e, so at e = 0.5 a deflection gives the
+    pitching moment and lift that half of it gives intact; C_m_de halves in the derivative set."""
+    fdm = jsbsim_fdm.new_fdm()
+
+    def forces_moments(effectiveness, de):
+        fdm[damage.ELEVATOR_EFFECTIVENESS_PROPERTY] = effectiveness
+        jsbsim_fdm.set_state(fdm, trim.body, (de, trim.aileron_rad, trim.rudder_rad), trim.throttle_cmd_norm)
+        return jsbsim_fdm.aero_forces_moments(fdm)
+
+    de = math.radians(-6.0)
+    damaged, intact_half = forces_moments(0.5, de), forces_moments(1.0, de / 2)
+    assert damaged[4] == pytest.approx(intact_half[4], rel=1e-9)  # pitching moment
+    assert damaged[2] == pytest.approx(intact_half[2], rel=1e-9)  # body Z force
+    assert forces_moments(1.0, de)[4] != pytest.approx(damaged[4], rel=1e-3)
+    ratio = derivatives_for(Damage(elevator=0.5)).c_m_de / derivatives_for(INTACT).c_m_de
+    assert ratio == pytest.approx(0.5, rel=0.02)
+    with pytest.raises(ValueError, match="unknown damaged surface"):
+        INTACT.with_surface("canard", 0.5)
 
 
 def test_damage_property_can_change_mid_run(trim):

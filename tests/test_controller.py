@@ -11,6 +11,7 @@ from scipy.optimize import linprog
 from scipy.signal import cont2discrete
 
 from aircraft import reduced_model
+from aircraft.damage import INTACT, Damage
 from aircraft.truth_plant import TruthModelPlant
 from controller.analysis import closed_loop_matrix, first_move_gains, frozen_closed_loop
 from controller.design_model import continuous_augmented, discretize
@@ -266,7 +267,7 @@ def test_closed_loop_matrix_predicts_one_step_of_the_law(derivatives, derivative
     x, theta, phi, u = next(_random_states(1, seed=21))
     lin = linearize(derivatives, x, theta, phi)
     model = discretize(lin, settings.actuator_tau_s, dt)
-    plant = discretize(linearize(derivatives_for(0.5, 1.0), x, theta, phi), settings.actuator_tau_s, dt)
+    plant = discretize(linearize(derivatives_for(Damage(rudder=0.5)), x, theta, phi), settings.actuator_tau_s, dt)
     f, fz = first_move_gains(lq, model, lin, roll_stick=True)
     acl = closed_loop_matrix(f, fz, plant, dt)
     r = np.array([-0.5, 0.01, 0.0])
@@ -288,7 +289,7 @@ def test_closed_loop_analysis_flags_the_lateral_divergence_we_flew(derivatives_f
     off the roll stick to a tenth made a ~5 rad/s lateral oscillation grow on the truth model (beta
     peak-to-peak 0.44 -> 0.78 deg over 8 s). The frozen-time analysis must see that, and see the
     default settings damped."""
-    damaged = derivatives_for(0.5, 1.0)
+    damaged = derivatives_for(Damage(rudder=0.5))
     x, theta, phi = np.zeros(5), 0.0, math.radians(-72.0)
     results = {}
     for rdot_scale in (0.1, Weights().rdot_scale_without_roll_stick):
