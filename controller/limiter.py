@@ -13,14 +13,22 @@ built once with cvxpy Parameters and is DPP, so each step only sets values.
 
 If eps = 0 already satisfies every constraint it is the unique optimum (the cost is
 nonnegative and zero only there) and the solve is skipped: status "inactive".
-If no eps satisfies the constraints (the current state alone forces a violation),
-the least-violation problem min t s.t. |rates0 + V eps| <= L + t is solved first and
-the main LP is re-solved with the bound L + t*: status "least_violation", with t*.
+The relaxation is bounded, |eps_i| <= max_relaxation * max(|r_i|, floor_i): the limiter may
+attenuate a command (by default up to cancelling it), not replace it by an arbitrary one.
+Without that bound (the paper states none), a 50 % elevator loss in the alpha pulse made
+eps_alpha run away to -38 deg over 1.3 s and drove both plants out of the envelope.
+
+If no eps satisfies the constraints (the current state alone forces a violation), the
+least-violation problem min sum_k s_k s.t. |rates0 + V eps|_k <= L + s_k, s >= 0 is solved
+first and the main LP is re-solved with the per-row bounds L + s_k*: status
+"least_violation". Per row, so that a violation eps cannot influence (typically later in
+the horizon, where V is small) loosens only its own row, not the step-0 rates.
 """
 
 from __future__ import annotations
 
 import time
+import warnings
 from dataclasses import dataclass
 
 import cvxpy as cp
@@ -28,7 +36,8 @@ import numpy as np
 
 from controller.settings import LimiterSettings
 
-FEASIBILITY_MARGIN = 1e-9  # rad/s added to the least-violation bound for the re-solve
+FEASIBILITY_MARGIN = 1e-6  # rad/s added to the least-violation bounds for the re-solve
+CONCLUSIVE = (cp.OPTIMAL, cp.OPTIMAL_INACCURATE, cp.INFEASIBLE, cp.INFEASIBLE_INACCURATE)
 
 
 class LimiterError(RuntimeError):
@@ -53,22 +62,26 @@ class CommandLimiter:
 
     def __init__(self, settings: LimiterSettings, horizon_steps: int):
         self.settings = settings
+        self.fallbacks = 0  # solves handed to HiGHS because the configured solver gave no verdict
         rows = 3 * horizon_steps
         self.v = cp.Parameter((rows, 3), name="rate_sensitivity")
         self.rates0 = cp.Parameter(rows, name="predicted_rates")
         self.weights = cp.Parameter(3, nonneg=True, name="cost_weights")
-        self.bound = cp.Parameter(nonneg=True, name="rate_bound")
+        self.bounds = cp.Parameter(rows, nonneg=True, name="rate_bounds")
+        self.eps_max = cp.Parameter(3, nonneg=True, name="relaxation_bounds")
         self.eps = cp.Variable(3, name="eps")
         self.x = cp.Variable(3, name="x")
         pred = self.rates0 + self.v @ self.eps
         self.problem = cp.Problem(cp.Minimize(self.weights @ self.x),
-                                  [pred <= self.bound, pred >= -self.bound, self.eps <= self.x, -self.x <= self.eps])
+                                  [pred <= self.bounds, pred >= -self.bounds, self.eps <= self.x, -self.x <= self.eps,
+                                   self.x <= self.eps_max])
         assert self.problem.is_dcp(dpp=True)
-        self.t = cp.Variable(nonneg=True, name="violation")
+        self.slack = cp.Variable(rows, nonneg=True, name="violation")
         self.eps_lv = cp.Variable(3, name="eps_least_violation")
         pred_lv = self.rates0 + self.v @ self.eps_lv
-        self.least_violation = cp.Problem(cp.Minimize(self.t),
-                                          [pred_lv <= self.bound + self.t, pred_lv >= -self.bound - self.t])
+        self.least_violation = cp.Problem(cp.Minimize(cp.sum(self.slack)),
+                                          [pred_lv <= self.bounds + self.slack, pred_lv >= -self.bounds - self.slack,
+                                           self.eps_lv <= self.eps_max, -self.eps_max <= self.eps_lv])
         assert self.least_violation.is_dcp(dpp=True)
         self._warm_up(rows)
 
@@ -77,18 +90,39 @@ class CommandLimiter:
         self.v.value = np.eye(rows, 3)
         self.rates0.value = np.zeros(rows)
         self.weights.value = np.ones(3)
-        self.bound.value = 1.0
+        self.bounds.value = np.ones(rows)
+        self.eps_max.value = np.ones(3)
         for problem in (self.problem, self.least_violation):
             self._solve(problem, 0.0)
 
     def _solve(self, problem: cp.Problem, t_s: float) -> None:
+        """Solve with the configured solver; if it fails or ends without a verdict (iteration
+        limit, numerical trouble: an interior-point method on a near-degenerate LP), re-solve with
+        HiGHS's simplex, as the paper's active-set method would. Counted in ``fallbacks``."""
         try:
-            if self.settings.solver == "HIGHS":
+            self._solve_with(problem, self.settings.solver)
+            if problem.status in CONCLUSIVE:
+                return
+            why = f"ended {problem.status}"
+        except cp.error.SolverError as exc:
+            why = f"failed: {exc}"
+        if self.settings.solver == "HIGHS":
+            raise LimiterError(f"LP solver HIGHS {why} at t={t_s:.3f} s")
+        self.fallbacks += 1
+        try:
+            self._solve_with(problem, "HIGHS")
+        except cp.error.SolverError as exc:
+            raise LimiterError(f"LP solvers {self.settings.solver} ({why}) and HIGHS ({exc}) failed "
+                               f"at t={t_s:.3f} s") from None
+
+    @staticmethod
+    def _solve_with(problem: cp.Problem, solver: str) -> None:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # "solution may be inaccurate": judged by the status
+            if solver == "HIGHS":
                 problem.solve(solver="HIGHS", output_flag=False)  # HiGHS prints a banner otherwise
             else:
-                problem.solve(solver=self.settings.solver)
-        except cp.error.SolverError as exc:
-            raise LimiterError(f"LP solver {self.settings.solver} failed at t={t_s:.3f} s: {exc}") from None
+                problem.solve(solver=solver)
 
     def solve(self, rates0_rad_s, rate_sensitivity, reference, t_s: float) -> LimiterResult:
         """rates0_rad_s: (3N,) predicted rates; rate_sensitivity: (3N, 3); reference: (3,), the
@@ -105,17 +139,24 @@ class CommandLimiter:
         start = time.perf_counter()
         self.v.value = sens
         self.rates0.value = rates0
-        self.weights.value = 1.0 / np.maximum(np.abs(ref), np.asarray(self.settings.command_floor))
-        self.bound.value = limit
+        norm = np.maximum(np.abs(ref), np.asarray(self.settings.command_floor))
+        self.weights.value = 1.0 / norm
+        self.eps_max.value = norm * self.settings.max_relaxation
+        self.bounds.value = np.full(rates0.size, limit)
         self._solve(self.problem, t_s)
         status = "optimal"
         if self.problem.status in (cp.INFEASIBLE, cp.INFEASIBLE_INACCURATE):
             self._solve(self.least_violation, t_s)
             if self.least_violation.status not in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE):
                 raise LimiterError(f"least-violation LP ended {self.least_violation.status} at t={t_s:.3f} s")
-            self.bound.value = limit + float(self.t.value) + FEASIBILITY_MARGIN
+            self.bounds.value = limit + np.maximum(self.slack.value, 0.0) + FEASIBILITY_MARGIN
             self._solve(self.problem, t_s)
             status = "least_violation"
+            if self.problem.status not in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE):
+                # the refinement missed the least-violation set by solver tolerance: keep its point
+                eps = np.asarray(self.eps_lv.value, dtype=float)
+                achieved = float(np.max(np.abs(rates0 + sens @ eps))) - limit
+                return LimiterResult(eps, status, achieved, 1e3 * (time.perf_counter() - start))
         if self.problem.status not in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE):
             raise LimiterError(f"LP ended {self.problem.status} at t={t_s:.3f} s")
         eps = np.asarray(self.eps.value, dtype=float)

@@ -73,6 +73,8 @@ class LimiterSettings:
     rate_limit_rad_s: actuator rate bound enforced over the whole horizon (rad/s).
     command_floor: floor on |command| in the LP cost normalisation, (P rad/s, alpha rad, beta rad),
         so that a zero command gets a large (finite) weight instead of a division by zero.
+    max_relaxation: bound on |eps_i| as a multiple of the command's (floored) infinity norm; 1.0
+        lets the LP cancel a command but not reverse it (controller.limiter says why it exists).
     solver: CVXPY solver name. CLARABEL by default: measured faster here than HiGHS through
         CVXPY (median 1.35 vs 1.64 ms per active step on the roll) and it prints nothing.
     """
@@ -81,6 +83,7 @@ class LimiterSettings:
     rate_limit_rad_s: float = 1.0
     command_floor: tuple[float, float, float] = (0.05, math.radians(0.5), math.radians(0.5))
     solver: str = "CLARABEL"
+    max_relaxation: float = 1.0
 
 
 @dataclass(frozen=True)

@@ -12,8 +12,10 @@ from harness import metrics
 from harness import scenario as scen
 
 PAPER_SCENARIOS = ("vv-roll-rudder-failure", "alpha-pulse", "beta-pulse")
-# flown by `validate` after the paper's: the roll when the controller is not told of the damage
-BEYOND_PAPER_SCENARIOS = ("vv-roll-rudder-failure-unknown", "vv-roll-rudder-loss-unknown")
+# flown by `validate` after the paper's: the roll when the controller is not told of the damage,
+# and the alpha pulse with half the elevator
+BEYOND_PAPER_SCENARIOS = ("vv-roll-rudder-failure-unknown", "vv-roll-rudder-loss-unknown",
+                          "alpha-pulse-elevator-failure")
 ABLATION_SUFFIX = "-no-limiter"
 
 

@@ -173,7 +173,9 @@ def test_limiter_relaxes_to_feasibility_and_matches_linprog():
     a_ub = np.vstack([np.hstack([v, np.zeros((60, 3))]), np.hstack([-v, np.zeros((60, 3))]),
                       np.hstack([np.eye(3), -np.eye(3)]), np.hstack([-np.eye(3), -np.eye(3)])])
     b_ub = np.concatenate([1 - rates0, 1 + rates0, np.zeros(6)])
-    ref_lp = linprog(c, A_ub=a_ub, b_ub=b_ub, bounds=[(None, None)] * 6, method="highs")
+    box = np.maximum(np.abs(ref), settings.command_floor) * settings.max_relaxation  # our bound on |eps|
+    ref_lp = linprog(c, A_ub=a_ub, b_ub=b_ub, bounds=[(-m, m) for m in box] + [(0, m) for m in box],
+                     method="highs")
     assert a_ub.shape[0] == 126
     assert float(w @ np.abs(res.eps)) == pytest.approx(ref_lp.fun, rel=1e-5, abs=1e-7)
 
@@ -194,6 +196,37 @@ def test_limiter_infeasible_returns_least_violation():
     res = lim.solve(rates0, v, np.array([-2.0, 0.0, 0.0]), t_s=1.23)
     assert res.status == "least_violation"
     assert res.max_violation_rad_s == pytest.approx(0.5, abs=1e-6)
+
+
+def test_least_violation_loosens_only_the_rows_eps_cannot_fix():
+    """Row 0 is out of eps's reach (1.5 rad/s whatever eps); row 1 (1.4 rad/s) is fixable with
+    eps_P = -0.4. Per-row least violation keeps row 1 at the limit instead of at 1.5."""
+    lim = CommandLimiter(LimiterSettings(), 20)
+    v = np.zeros((60, 3))
+    v[1, 0] = 1.0
+    rates0 = np.zeros(60)
+    rates0[0], rates0[1] = 1.5, 1.4
+    res = lim.solve(rates0, v, np.array([-2.0, 0.0, 0.0]), t_s=0.3)
+    assert res.status == "least_violation"
+    after = rates0 + v @ res.eps
+    assert after[0] == pytest.approx(1.5) and after[1] <= 1.0 + 1e-5
+    assert res.eps[0] == pytest.approx(-0.4, abs=1e-5)
+
+
+def test_relaxation_cannot_exceed_the_command():
+    """|eps_i| <= max_relaxation * max(|r_i|, floor_i): fixing this rate would need eps_alpha = -0.05
+    rad against a 1-deg alpha command, so the limiter stops at the bound and says it is short."""
+    settings = LimiterSettings()
+    lim = CommandLimiter(settings, 20)
+    v = np.zeros((60, 3))
+    v[0, 1] = 20.0  # rad/s per rad of alpha relaxation
+    rates0 = np.zeros(60)
+    rates0[0] = 2.0
+    alpha_cmd = math.radians(1.0)
+    res = lim.solve(rates0, v, np.array([0.0, alpha_cmd, 0.0]), t_s=0.7)
+    assert res.status == "least_violation"
+    assert abs(res.eps[1]) == pytest.approx(alpha_cmd * settings.max_relaxation, rel=1e-5)
+    assert res.max_violation_rad_s == pytest.approx(1.0 - 20.0 * alpha_cmd, abs=1e-5)
 
 
 def test_limiter_nan_is_a_clear_error():
