@@ -1,9 +1,10 @@
 """The complete control law: one object, one verb (paper Fig. 1).
 
-Every dt: prefilter the pilot commands -> relinearize the reduced model about the
-measured state (Sec. III) -> discretize with actuators (Sec. IV A) -> horizon LQ
-(Sec. IV B, D) -> LP limiter relaxes the reference (Sec. IV E) -> apply the first
-move of the relaxed optimum; integrators integrate the error against the relaxed
+Every dt: prefilter the pilot commands, and preview the prefilters over the horizon for
+the pilot input held (settings.reference_preview) -> relinearize the reduced model about
+the measured state (Sec. III) -> discretize with actuators (Sec. IV A) -> horizon LQ
+(Sec. IV B, D) -> LP limiter relaxes the reference by a constant eps (Sec. IV E) -> apply
+the first move of the relaxed optimum; integrators integrate the error against the relaxed
 reference (so no anti-windup logic is needed, as the paper notes).
 
 Integrator update, at the start of each step with the new measurement:

@@ -60,9 +60,9 @@ class HorizonSolution:
 class HorizonLQ:
     """Builds the constant parts once; ``solve`` is called every dt.
 
-    The prediction matrix is block lower-Toeplitz (block (k, j) = W Ad^(k-1-j) Bd, W the
-    11 output rows: tracked P, alpha, beta; the five accelerations; the three deflections), so
-    it is built from the N impulse-response blocks by one gather, not from full 8-state blocks.
+    The prediction matrices are block lower-Toeplitz (block (k, j) = W Ad^(k-1-j) Bd, W the
+    11 output rows: tracked P, alpha, beta; the three deflections; the five accelerations), so
+    they are gathered from the N impulse-response blocks, not built from full 8-state blocks.
     """
 
     def __init__(self, settings: ControllerSettings):

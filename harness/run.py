@@ -115,6 +115,7 @@ def controller_settings(s: Scenario) -> ControllerSettings:
 
 
 def _modes_row(ctl: RecedingHorizonController, plant_derivatives, state, roll_stick: bool) -> list[str]:
+    """One modes.csv row: the controller's law at ``state`` around the plant's reduced model."""
     s = ctl.settings
     x = np.array(state.fast_state)
     lin = linearize(ctl.derivatives, x, state.theta_stab_rad, state.phi_stab_rad)
@@ -122,8 +123,7 @@ def _modes_row(ctl: RecedingHorizonController, plant_derivatives, state, roll_st
     modes = frozen_closed_loop(ctl.lq, discretize(lin, s.actuator_tau_s, s.dt_s), lin,
                                discretize(plant_lin, s.actuator_tau_s, s.dt_s), roll_stick)
     return [_fmt(v) for v in (state.t_s, modes.spectral_radius, modes.max_real_s_1_s, modes.unstable_modes,
-                              modes.min_damping,
-                              modes.least_damped_freq_rad_s)]
+                              modes.min_damping, modes.least_damped_freq_rad_s)]
 
 
 def _fmt(v) -> str:
