@@ -124,14 +124,15 @@ class CommandLimiter:
             else:
                 problem.solve(solver=solver)
 
-    def solve(self, rates0_rad_s, rate_sensitivity, reference, t_s: float) -> LimiterResult:
-        """rates0_rad_s: (3N,) predicted rates; rate_sensitivity: (3N, 3); reference: (3,), the
-        commands' infinity norms over the horizon (P rad/s, alpha rad, beta rad) for the cost."""
+    def solve(self, rates0_rad_s, rate_sensitivity, command_inf_norm, t_s: float) -> LimiterResult:
+        """rates0_rad_s: (3N,) predicted rates; rate_sensitivity: (3N, 3), rad/s per unit eps;
+        command_inf_norm: (3,) the commands' infinity norms over the horizon (P rad/s, alpha rad,
+        beta rad), for the cost and the relaxation bound."""
         rates0 = np.asarray(rates0_rad_s, dtype=float).reshape(-1)
         sens = np.asarray(rate_sensitivity, dtype=float)
-        ref = np.asarray(reference, dtype=float)
-        if not (np.all(np.isfinite(rates0)) and np.all(np.isfinite(sens)) and np.all(np.isfinite(ref))):
-            raise LimiterError(f"non-finite limiter data at t={t_s:.3f} s (predicted rates, sensitivity or reference)")
+        cmd_norm = np.asarray(command_inf_norm, dtype=float)
+        if not (np.all(np.isfinite(rates0)) and np.all(np.isfinite(sens)) and np.all(np.isfinite(cmd_norm))):
+            raise LimiterError(f"non-finite limiter data at t={t_s:.3f} s (predicted rates, sensitivity or command)")
         limit = self.settings.rate_limit_rad_s
         worst = float(np.max(np.abs(rates0))) - limit
         if worst <= 0.0:
@@ -139,7 +140,7 @@ class CommandLimiter:
         start = time.perf_counter()
         self.v.value = sens
         self.rates0.value = rates0
-        norm = np.maximum(np.abs(ref), np.asarray(self.settings.command_floor))
+        norm = np.maximum(np.abs(cmd_norm), np.asarray(self.settings.command_floor))
         self.weights.value = 1.0 / norm
         self.eps_max.value = norm * self.settings.max_relaxation
         self.bounds.value = np.full(rates0.size, limit)
