@@ -102,6 +102,7 @@ def without_limiter(s: scen.Scenario) -> scen.Scenario:
     raw = _scenario_to_raw(s)
     raw["name"] = s.name + ABLATION_SUFFIX
     raw["controller"]["limiter"] = False
+    raw["group"] = s.group  # the ablation judges the paper's own claim that the limiter matters
     return scen.from_dict(raw, s.source + " (limiter off)")
 
 

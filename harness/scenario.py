@@ -4,6 +4,7 @@ A scenario file (TOML) looks like::
 
     name = "my-roll"
     duration_s = 5.0
+    group = "custom"                       # optional: paper | beyond the paper | custom (report sections)
     plants = ["truth", "jsbsim"]          # optional, default both
     claims = "roll"                        # optional: roll | alpha_pulse | beta_pulse
     [condition]                            # optional, defaults: 10000 ft, M 0.7, bank 72 deg
@@ -51,6 +52,7 @@ else:  # pragma: no cover
     import tomli as tomllib
 
 PLANTS = ("truth", "jsbsim")
+GROUPS = ("paper", "beyond the paper", "custom")
 CLAIM_SETS = ("roll", "alpha_pulse", "beta_pulse")
 CHANNELS = ("roll_rate_rad_s", "alpha_deg", "beta_deg")
 MAX_DURATION_S = 60.0
@@ -150,6 +152,7 @@ class Scenario:
     plants: tuple[str, ...] = PLANTS
     claims: str | None = None
     description: str = ""
+    group: str = "custom"
     seed: int = 0
     source: str = "built-in"
 
@@ -218,7 +221,7 @@ def _element(raw, src: str, where: str, duration: float) -> Element:
 def from_dict(data: dict, src: str = "<scenario>") -> Scenario:
     """Build and validate a scenario from a TOML-shaped dict. Raises ScenarioError."""
     top = {"name", "description", "duration_s", "condition", "commands", "failures", "controller",
-           "plants", "claims", "seed"}
+           "plants", "claims", "seed", "group"}
     _check_keys(data, top, {"name", "duration_s"}, src, "")
     _expect(isinstance(data["name"], str) and data["name"], src, "name", "expected a non-empty string")
     duration = _number(data["duration_s"], src, "duration_s")
@@ -291,10 +294,13 @@ def from_dict(data: dict, src: str = "<scenario>") -> Scenario:
     _expect(isinstance(seed, int) and not isinstance(seed, bool), src, "seed", "expected an integer")
     desc = data.get("description", "")
     _expect(isinstance(desc, str), src, "description", "expected a string")
+    group = data.get("group", "custom")
+    _expect(group in GROUPS, src, "group", f"expected one of {', '.join(GROUPS)}, got {group!r}")
     scenario = Scenario(
         name=data["name"], duration_s=duration, condition=condition, failures=tuple(failures),
         controller=ControllerChoice(limiter, mode, delay, tuple(sorted(weights))),
-        plants=tuple(plants), claims=claims, description=desc, seed=seed, source=src, **channels)
+        plants=tuple(plants), claims=claims, description=desc, group=group, seed=seed, source=src,
+        **channels)
     _check_command_envelope(scenario, src)
     return scenario
 

@@ -169,6 +169,15 @@ def _fmt(v, spec=".4g") -> str:
         return str(v)
 
 
+GROUP_ORDER = ("paper", "beyond the paper", "custom")
+
+
+def _group(runs_by_plant: dict) -> str:
+    """The scenario's group as recorded in its run.json ("custom" for runs made before groups)."""
+    run = next(iter(runs_by_plant.values()))
+    return run["info"]["scenario"].get("group", "custom")
+
+
 def _flatten_settings(tree: dict, prefix: str = "") -> list[tuple[str, str]]:
     """Nested settings -> ("weights.q_alpha", "5000.0") rows, one per field, in field order."""
     rows = []
@@ -229,7 +238,7 @@ def build_report(run_dirs: list[Path], out_dir: Path, generated: str | None = No
                     css = "pass" if found["passed"] else ("warn" if verdict == "NOT EVALUATED" else "fail")
                     verdict += "" if status == "completed" else f" ({status})"
                     cells.append({"value": _fmt(found["value"]), "verdict": verdict, "css": css})
-            verdicts.append({"scenario": name, "claim_id": c["claim_id"], "figure": c["figure"],
+            verdicts.append({"group": _group(group), "scenario": name, "claim_id": c["claim_id"], "figure": c["figure"],
                              "description": c["description"], "cells": cells, "op": c["op"],
                              "threshold": c["threshold"], "unit": c["unit"]})
     # the ablation claim: the limiter must matter
@@ -244,9 +253,11 @@ def build_report(run_dirs: list[Path], out_dir: Path, generated: str | None = No
             peak = float(np.max(np.abs(r["df"][["de_rate_rad_s", "da_rate_rad_s", "dr_rate_rad_s"]].values)))
             cells.append({"value": _fmt(peak), "verdict": "PASS" if peak >= 1.0 else "FAIL",
                           "css": "pass" if peak >= 1.0 else "fail"})
-        verdicts.append({"scenario": ablations[0]["scenario"], "claim_id": "limiter_matters", "figure": "Fig. 6",
+        verdicts.append({"group": _group({"": ablations[0]}), "scenario": ablations[0]["scenario"],
+                         "claim_id": "limiter_matters", "figure": "Fig. 6",
                          "description": "same roll without the limiter exceeds 1 rad/s somewhere", "cells": cells,
                          "op": ">=", "threshold": 1.0, "unit": "rad/s"})
+    verdicts.sort(key=lambda v: GROUP_ORDER.index(v["group"]) if v["group"] in GROUP_ORDER else len(GROUP_ORDER))
 
     trim_rows = []
     trim_by_plant = {r["plant"]: r["info"] for r in runs if not r["scenario"].endswith(ABLATION_SUFFIX)}
@@ -312,11 +323,12 @@ def build_report(run_dirs: list[Path], out_dir: Path, generated: str | None = No
                note=f"Generated: {generated}")
         tables("Runs", ["scenario", "plant", "status", "wall time (s)", "scenario SHA-256"],
                [[r["scenario"], r["plant"], r["message"], r["wall"], r["sha"]] for r in run_rows])
-        tables("Verdict summary", ["scenario", "claim", "figure"] +
+        tables("Verdict summary", ["group", "scenario", "claim", "figure"] +
                [f"{p}: {h}" for p in plants for h in ("measured", "verdict")] + ["threshold"],
-               [[v["scenario"], v["claim_id"], v["figure"]] + [x for c in v["cells"] for x in (c["value"], c["verdict"])]
-                + [f"{v['op']} {v['threshold']} {v['unit']}"] for v in verdicts],
-               [[""] * 3 + [x for c in v["cells"] for x in ("", c["css"])] + [""] for v in verdicts])
+               [[v["group"], v["scenario"], v["claim_id"], v["figure"]] +
+                [x for c in v["cells"] for x in (c["value"], c["verdict"])] + [f"{v['op']} {v['threshold']} {v['unit']}"]
+                for v in verdicts],
+               [[""] * 4 + [x for c in v["cells"] for x in ("", c["css"])] + [""] for v in verdicts])
         tables("Flight condition and trim", ["quantity"] + plants, [list(r) for r in trim_rows])
         tables("Derivative set (extracted from JSBSim at the trim point)", ["derivative", "value", "unit"],
                [list(d) for d in derivatives])

@@ -64,6 +64,7 @@ BAD_FILES = {
     "mach3.toml": ('name = "x"\nduration_s = 2.0\n[condition]\nmach = 3.0\n', "Mach 3.0"),
     "bank120.toml": ('name = "x"\nduration_s = 2.0\n[condition]\nbank_deg = 120.0\n', "bank angle 120"),
     "negative.toml": ('name = "x"\nduration_s = -1.0\n', "duration_s: must be in"),
+    "bad_group.toml": ('name = "x"\nduration_s = 2.0\ngroup = "mine"\n', "group: expected one of paper"),
     "late_failure.toml": ('name = "x"\nduration_s = 2.0\n[[failures]]\nsurface = "rudder"\nfraction = 0.5\nt_s = 3.0\n',
                           "failures[0].t_s"),
     "bad_kind.toml": ('name = "x"\nduration_s = 2.0\n[commands]\nalpha_deg = [{kind = "sine"}]\n', "kind"),
