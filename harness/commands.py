@@ -47,7 +47,7 @@ def _print_claims(result) -> None:
 
 def _apply_flags(s: scen.Scenario, args) -> scen.Scenario:
     cond = {key: getattr(args, key) for key in ("altitude_ft", "mach", "bank_deg") if getattr(args, key) is not None}
-    if not (cond or args.failure or args.no_limiter or args.duration is not None):
+    if not (cond or args.failure or args.no_limiter or args.duration is not None or args.failure_knowledge):
         return s
     raw = _scenario_to_raw(s)
     if args.duration is not None:
@@ -58,6 +58,13 @@ def _apply_flags(s: scen.Scenario, args) -> scen.Scenario:
             raw["condition"].pop("load_factor_g", None)
     if args.no_limiter:
         raw.setdefault("controller", {})["limiter"] = False
+    if args.failure_knowledge:
+        mode, _, delay = args.failure_knowledge.partition(":")
+        try:
+            raw.setdefault("controller", {}).update(failure_knowledge=mode, failure_delay_s=float(delay or 0.0))
+        except ValueError:
+            raise _user_error(f"--failure-knowledge {args.failure_knowledge!r}: expected switch, never or "
+                              "delayed:SECONDS, e.g. delayed:0.5") from None
     for spec in args.failure or []:
         try:
             surface, rest = spec.split("=", 1)
@@ -209,6 +216,8 @@ def register(sub, parser_class, add_condition_flags) -> None:
     p.add_argument("--failure", action="append", metavar="SURFACE=FRACTION@T_S",
                    help="add a failure, e.g. rudder=0.5@1.0 (repeatable)")
     p.add_argument("--no-limiter", action="store_true", help="fly without the LP command limiter")
+    p.add_argument("--failure-knowledge", default=None, metavar="MODE",
+                   help="what the controller learns of a failure: switch (at once), never, delayed:SECONDS")
     p.add_argument("--duration", type=float, default=None, help="override the duration (s)")
     p.add_argument("--altitude-ft", type=float, default=None, help="override the trim altitude (ft)")
     p.add_argument("--mach", type=float, default=None, help="override the trim Mach number")

@@ -200,6 +200,16 @@ def test_report_renders_in_headless_chromium(built_report, tmp_path):
     assert pixels.shape[0] > 2000 and pixels.std() > 0.05  # a long page with content, not blank
 
 
+def test_fly_failure_knowledge_flag_delays_what_the_controller_learns(tmp_path):
+    rc = main(["fly", "vv-roll-rudder-failure", "--plant", "truth", "--out", str(tmp_path), "--duration", "1.5",
+               "--failure-knowledge", "delayed:0.3"])
+    assert rc == 0
+    history = metrics.read_history(tmp_path / "truth")
+    assert history.t_s[history.failure_active == 1].min() == pytest.approx(1.0)
+    assert history.t_s[history.model_failed == 1].min() == pytest.approx(1.3)
+    assert main(["fly", "vv-roll-rudder-failure", "--failure-knowledge", "delayed:soon", "--out", str(tmp_path)]) == 2
+
+
 def test_report_rejects_non_run_folder(tmp_path):
     rc = main(["report", str(tmp_path), "--out", str(tmp_path / "r")])
     assert rc == 2
