@@ -149,7 +149,7 @@ def cmd_fly(args) -> int:
     s = _apply_flags(_resolve(args.scenario), args)
     plants = list(s.plants) if args.plant is None else (list(scen.PLANTS) if args.plant == "both" else [args.plant])
     out = Path(args.out) if args.out else Path("runs") / s.name
-    failed = False
+    failed = crashed = False  # a run that crashed exits 1 even without --strict
     for plant in plants:
         print(f"flying {s.name} on {plant} ...", file=sys.stderr)
         try:
@@ -159,7 +159,8 @@ def cmd_fly(args) -> int:
             return 130
         _print_claims(result)
         failed |= result.status != "completed" or any(not c.passed for c in result.claims)
-    return 1 if (args.strict and failed) else 0
+        crashed |= result.status == "error"
+    return 1 if (crashed or (args.strict and failed)) else 0
 
 
 def cmd_validate(args) -> int:

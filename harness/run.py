@@ -24,6 +24,7 @@ import os
 import platform
 import subprocess
 import time
+import traceback
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
@@ -63,7 +64,8 @@ MODES_COLUMNS = ["t_s", "spectral_radius", "max_real_s_1_s", "unstable_modes", "
 
 @dataclass(frozen=True)
 class RunResult:
-    """status: "completed", "diverged", "interrupted" or "error"; message says what and when."""
+    """status: "completed", "diverged", "interrupted" or "error" (a limiter failure or a crash; the
+    traceback of a crash is in run.json); message says what and when."""
 
     scenario: str
     plant: str
@@ -209,6 +211,10 @@ def run_scenario(scenario: Scenario, plant_name: str, out_dir: str | Path, progr
             status, message = "error", f"limiter error: {exc}"
         except KeyboardInterrupt:
             status, message = "interrupted", f"interrupted at t={k * DT_S:.2f} s"
+        except Exception as exc:  # a crash in the law or a plant: keep the data, say where
+            status = "error"
+            message = f"crashed at t={k * DT_S:.2f} s: {type(exc).__name__}: {exc}"
+            run_info["traceback"] = traceback.format_exc()
     claim_results = metrics.evaluate_run(out, scenario.claims)
     wall = time.perf_counter() - started
     (out / "metrics.json").write_text(json.dumps(

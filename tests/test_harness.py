@@ -1,5 +1,6 @@
 """Harness: the paper's scenarios on both plants as claims, bad input, determinism, CLI, report."""
 
+import dataclasses
 import json
 import os
 import re
@@ -8,6 +9,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from harness import metrics, scenario
@@ -208,6 +210,27 @@ def test_fly_failure_knowledge_flag_delays_what_the_controller_learns(tmp_path):
     assert history.t_s[history.failure_active == 1].min() == pytest.approx(1.0)
     assert history.t_s[history.model_failed == 1].min() == pytest.approx(1.3)
     assert main(["fly", "vv-roll-rudder-failure", "--failure-knowledge", "delayed:soon", "--out", str(tmp_path)]) == 2
+
+
+def test_a_crash_mid_run_keeps_the_data_and_says_where(tmp_path, monkeypatch):
+    import harness.run as run_module
+    real_step = run_module.RecedingHorizonController.step
+
+    def failing_step(self, state, pilot):
+        if state.t_s >= 0.5 - 1e-9:
+            raise np.linalg.LinAlgError("injected")
+        return real_step(self, state, pilot)
+
+    monkeypatch.setattr(run_module.RecedingHorizonController, "step", failing_step)
+    s = dataclasses.replace(scenario.resolve("alpha-pulse"), duration_s=1.0)
+    result = run_scenario(s, "truth", tmp_path / "run")
+    assert result.status == "error" and "crashed at t=0.50 s: LinAlgError: injected" in result.message
+    history = metrics.read_history(tmp_path / "run")
+    assert len(history) == 50 and history.t_s.values[-1] == pytest.approx(0.49)
+    info = json.loads((tmp_path / "run" / "run.json").read_text())
+    assert info["status"] == "error" and "LinAlgError" in info["traceback"]
+    assert json.loads((tmp_path / "run" / "metrics.json").read_text())["status"] == "error"
+    assert main(["fly", "alpha-pulse", "--plant", "truth", "--duration", "1.0", "--out", str(tmp_path / "cli")]) == 1
 
 
 def test_report_rejects_non_run_folder(tmp_path):
