@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import json
 import sys
 from concurrent.futures import ProcessPoolExecutor
 from concurrent.futures.process import BrokenProcessPool
@@ -183,10 +184,27 @@ def cmd_validate(args) -> int:
                       f"{claim.op} {claim.threshold}")
         else:
             _print_claims(r)
+    for r in results:
+        if r.status == "error":
+            _record_lost_run(Path(r.out_dir), r.message)
     from reports.build import build_report
-    html, pdf = build_report([Path(r.out_dir) for r in results], out / "report")
+    reportable = [Path(r.out_dir) for r in results if (Path(r.out_dir) / "run.json").exists()]
+    html, pdf = build_report(reportable, out / "report")
     print(f"report: {html}\n        {pdf}")
-    return 0
+    errors = [r for r in results if r.status == "error"]
+    for r in errors:
+        print(f"error: {r.scenario} on {r.plant}: {r.message}", file=sys.stderr)
+    return 1 if errors else 0
+
+
+def _record_lost_run(out_dir: Path, message: str) -> None:
+    """A worker that died left run.json at "running": say what became of it."""
+    path = out_dir / "run.json"
+    if path.exists():
+        info = json.loads(path.read_text())
+        if info.get("status") == "running":
+            info.update(status="error", message=message)
+            path.write_text(json.dumps(info, indent=2, sort_keys=True))
 
 
 def cmd_report(args) -> int:

@@ -233,6 +233,14 @@ def test_a_crash_mid_run_keeps_the_data_and_says_where(tmp_path, monkeypatch):
     assert main(["fly", "alpha-pulse", "--plant", "truth", "--duration", "1.0", "--out", str(tmp_path / "cli")]) == 1
 
 
+def test_a_dead_workers_run_is_recorded_as_error(tmp_path):
+    from harness.commands import _record_lost_run
+    (tmp_path / "run.json").write_text(json.dumps({"status": "running", "plant": "jsbsim"}))
+    _record_lost_run(tmp_path, "worker process died (JSBSim abort?)")
+    info = json.loads((tmp_path / "run.json").read_text())
+    assert info["status"] == "error" and "worker process died" in info["message"]
+
+
 def test_report_rejects_non_run_folder(tmp_path):
     rc = main(["report", str(tmp_path), "--out", str(tmp_path / "r")])
     assert rc == 2
