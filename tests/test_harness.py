@@ -231,6 +231,11 @@ def test_a_crash_mid_run_keeps_the_data_and_says_where(tmp_path, monkeypatch):
     assert info["status"] == "error" and "LinAlgError" in info["traceback"]
     assert json.loads((tmp_path / "run" / "metrics.json").read_text())["status"] == "error"
     assert main(["fly", "alpha-pulse", "--plant", "truth", "--duration", "1.0", "--out", str(tmp_path / "cli")]) == 1
+    # the partial run still gets a report that says so plainly
+    from reports.build import build_report
+    html, pdf = build_report([tmp_path / "run"], tmp_path / "report", generated="TEST")
+    text = html.read_text()
+    assert "crashed at t=0.50 s" in text and "(error)" in text and pdf.exists()
 
 
 def test_a_dead_workers_run_is_recorded_as_error(tmp_path):
