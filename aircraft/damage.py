@@ -107,7 +107,6 @@ class Damage:
         return {_PROPERTY[s]: getattr(self, s) for s in SURFACES}
 
 
-
 def fin_scale(key: str, rudder_area_fraction: float) -> float:
     """Scale of a fin-dependent coefficient for a given rudder area fraction."""
     k = FIN_SHARE[key] * RUDDER_TO_FIN_AREA_RATIO
