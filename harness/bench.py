@@ -2,8 +2,8 @@
 
 Prints, per controller step, median / p95 / p99 / max of linearize (incl. prefilters and
 discretization), LQ, limiter and total wall time in ms, the step's CPU time on this thread
-(wall time spikes that CPU time does not show are the OS or hypervisor preempting the
-process, not the control law), how many steps needed the LP and the LP solve time when
+(user + system; wall time above it is time the thread spent off the CPU, i.e. the OS or
+hypervisor, not the control law), how many steps needed the LP and the LP solve time when
 active. Speed is measured here, never asserted in tests.
 """
 
@@ -62,7 +62,7 @@ def run_bench(repeats: int = 3) -> dict:
         print(f"{key:12s} {out[key][0]:10.3f} {out[key][1]:10.3f} {np.percentile(v, 99):10.3f} {out[key][2]:10.3f}")
     v = np.array(cpu_ms)
     print(f"{'total (CPU)':12s} {np.median(v):10.3f} {np.percentile(v, 95):10.3f} {np.percentile(v, 99):10.3f} "
-          f"{v.max():10.3f}   <- this thread's CPU time: what wall time is when the OS does not preempt")
+          f"{v.max():10.3f}   <- this thread's CPU time (user + system); wall above it = time off the CPU")
     print(f"LP needed on {lp_active} of {n} steps ({100.0 * lp_active / n:.1f} %)")
     if lp_ms:
         v = np.array(lp_ms)
