@@ -233,7 +233,8 @@ def register(sub, parser_class, add_condition_flags) -> None:
                    help="plant(s) to fly (default: the scenario's, normally both)")
     p.add_argument("--out", default=None, help="output folder (default runs/<scenario>)")
     p.add_argument("--failure", action="append", metavar="SURFACE=FRACTION@T_S",
-                   help="add a failure, e.g. rudder=0.5@1.0 (repeatable)")
+                   help="add a failure: rudder (area), aileron or elevator (effectiveness) keeps FRACTION "
+                        "from T_S on, e.g. rudder=0.5@1.0 (repeatable)")
     p.add_argument("--no-limiter", action="store_true", help="fly without the LP command limiter")
     p.add_argument("--failure-knowledge", default=None, metavar="MODE",
                    help="what the controller learns of a failure: switch (at once), never, delayed:SECONDS")
