@@ -28,7 +28,10 @@ def _run(name, plant, tmp_path_factory):
     return _RUNS[key]
 
 
-CASES = [(name, plant, c.claim_id) for name, cs in
+# JSBSim runs and the browser are marked slow: `pytest -m "not slow"` is the quick loop
+SLOW_PLANTS = {"jsbsim"}
+CASES = [pytest.param(name, plant, c.claim_id, marks=[pytest.mark.slow] if plant in SLOW_PLANTS else [])
+         for name, cs in
          [("vv-roll-rudder-failure", "roll"), ("alpha-pulse", "alpha_pulse"), ("beta-pulse", "beta_pulse"),
           ("vv-roll-rudder-failure-unknown", "roll")]  # beyond the paper: the controller is never told
          for plant in ("truth", "jsbsim") for c in metrics.CLAIMS[cs]]
@@ -42,7 +45,7 @@ def test_paper_claim(name, plant, claim_id, tmp_path_factory):
     assert claim.passed, f"{claim.description}: {claim.value:.4f} {claim.unit}, needs {claim.op} {claim.threshold}"
 
 
-@pytest.mark.parametrize("plant", ["truth", "jsbsim"])
+@pytest.mark.parametrize("plant", ["truth", pytest.param("jsbsim", marks=pytest.mark.slow)])
 def test_limiter_matters(plant, tmp_path):
     s = without_limiter(scenario.resolve("vv-roll-rudder-failure"))
     result = run_scenario(s, plant, tmp_path)
@@ -169,6 +172,7 @@ CHROMIUM_FLAGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic
                   "--disable-background-networking", "--disable-component-update", "--disable-sync"]
 
 
+@pytest.mark.slow
 def test_report_renders_in_headless_chromium(built_report, tmp_path):
     """The HTML report in a real browser: no failed or external loads, no script or console
     errors, every embedded figure decoded, a non-blank full-page screenshot."""
