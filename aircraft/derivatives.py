@@ -11,7 +11,7 @@ beta = atan(V/U)); surfaces (rad).
 from __future__ import annotations
 
 import json
-from dataclasses import asdict, dataclass, field, fields, replace
+from dataclasses import asdict, dataclass, field, fields
 
 #: field name -> unit, for docs, tables and the report
 UNITS = {
@@ -107,6 +107,3 @@ class DerivativeSet:
     def from_json(cls, text: str) -> "DerivativeSet":
         data = json.loads(text)
         return cls(**data["derivatives"], provenance=Provenance(**data["provenance"]))
-
-    def with_values(self, **changes) -> "DerivativeSet":
-        return replace(self, **changes)

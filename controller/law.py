@@ -40,9 +40,6 @@ class PilotCommand:
     alpha_stab_rad: float
     beta_rad: float
 
-    def as_array(self) -> np.ndarray:
-        return np.array([self.p_rad_s, self.alpha_stab_rad, self.beta_rad])
-
 
 @dataclass(frozen=True)
 class ControlStep:
