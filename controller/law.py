@@ -140,8 +140,7 @@ class RecedingHorizonController:
         horizon = self.lq.solve(model, lin, xi0, self.z, ref_horizon, roll_stick=abs(pilot.p_rad_s) > 0.0)
         t2 = time.perf_counter()
         if s.limiter.enabled:
-            command_norm = np.max(np.abs(np.atleast_2d(ref_horizon)), axis=0)  # ||command_i||_inf, horizon
-            lim = self.limiter.solve(horizon.rates_rad_s.reshape(-1), horizon.drates_dr, command_norm, state.t_s)
+            lim = self.limiter.limit(horizon.rates_rad_s, horizon.drates_dr, ref_horizon, state.t_s)
         else:
             worst = float(np.max(np.abs(horizon.rates_rad_s))) - s.limiter.rate_limit_rad_s
             lim = LimiterResult(np.zeros(3), "disabled", worst, 0.0)

@@ -32,6 +32,7 @@ for ``problem.solve()``); when DAQP gives no verdict, ``problem.solve()`` with s
 
 from __future__ import annotations
 
+import math
 import time
 import warnings
 from dataclasses import dataclass
@@ -43,6 +44,8 @@ from controller.lp_canonical import CanonicalLP
 from controller.settings import LimiterSettings
 
 FEASIBILITY_MARGIN = 1e-6  # rad/s added to the least-violation bounds for the re-solve
+NO_RELAXATION = np.zeros(3)  # eps of every step without a solve; shared, so read-only
+NO_RELAXATION.setflags(write=False)
 CONCLUSIVE = (cp.OPTIMAL, cp.OPTIMAL_INACCURATE, cp.INFEASIBLE, cp.INFEASIBLE_INACCURATE)
 
 
@@ -92,6 +95,9 @@ class CommandLimiter:
         assert self.least_violation.is_dcp(dpp=True)
         self.main_parameters = (self.v, self.rates0, self.weights, self.bounds, self.eps_max)
         self.lv_parameters = (self.v, self.rates0, self.bounds, self.eps_max)
+        self._floor = np.asarray(settings.command_floor, dtype=float)
+        self._limit_bounds = np.full(rows, settings.rate_limit_rad_s)  # the main LP's bounds, shared: read-only
+        self._limit_bounds.setflags(write=False)
         self._warm_up(rows)
         self.main_direct = CanonicalLP(self.problem, self.main_parameters, (self.eps,)) if settings.direct else None
         self.lv_direct = CanonicalLP(self.least_violation, self.lv_parameters, (self.slack, self.eps_lv)) \
@@ -156,6 +162,16 @@ class CommandLimiter:
             return "infeasible", None
         return str(problem.status), None
 
+    def limit(self, rates_rad_s, rate_sensitivity, reference_horizon, t_s: float) -> LimiterResult:
+        """The control law's call: ``solve`` with the commands' infinity norms taken from the
+        reference over the horizon ((N, 3) or (3,): P rad/s, alpha rad, beta rad), computed only
+        when the LP is needed. rates_rad_s: (N, 3) or (3N,) predicted rates."""
+        worst = float(np.abs(rates_rad_s).max()) - self.settings.rate_limit_rad_s  # NaN: not <= 0
+        if worst <= 0.0 and np.isfinite(rate_sensitivity).all() and np.isfinite(reference_horizon).all():
+            return LimiterResult(NO_RELAXATION, "inactive", worst, 0.0)
+        command_norm = np.abs(np.atleast_2d(reference_horizon)).max(axis=0)
+        return self.solve(np.reshape(rates_rad_s, -1), rate_sensitivity, command_norm, t_s)
+
     def solve(self, rates0_rad_s, rate_sensitivity, command_inf_norm, t_s: float) -> LimiterResult:
         """rates0_rad_s: (3N,) predicted rates; rate_sensitivity: (3N, 3), rad/s per unit eps;
         command_inf_norm: (3,) the commands' infinity norms over the horizon (P rad/s, alpha rad,
@@ -163,16 +179,16 @@ class CommandLimiter:
         rates0 = np.asarray(rates0_rad_s, dtype=float).reshape(-1)
         sens = np.asarray(rate_sensitivity, dtype=float)
         cmd_norm = np.asarray(command_inf_norm, dtype=float)
-        if not (np.all(np.isfinite(rates0)) and np.all(np.isfinite(sens)) and np.all(np.isfinite(cmd_norm))):
-            raise LimiterError(f"non-finite limiter data at t={t_s:.3f} s (predicted rates, sensitivity or command)")
         limit = self.settings.rate_limit_rad_s
-        worst = float(np.max(np.abs(rates0))) - limit
+        worst = float(np.abs(rates0).max()) - limit  # NaN compares False: checked below
+        if not (math.isfinite(worst) and np.isfinite(sens).all() and np.isfinite(cmd_norm).all()):
+            raise LimiterError(f"non-finite limiter data at t={t_s:.3f} s (predicted rates, sensitivity or command)")
         if worst <= 0.0:
-            return LimiterResult(np.zeros(3), "inactive", worst, 0.0)
+            return LimiterResult(NO_RELAXATION, "inactive", worst, 0.0)
         start = time.perf_counter()
-        norm = np.maximum(np.abs(cmd_norm), np.asarray(self.settings.command_floor))
+        norm = np.maximum(np.abs(cmd_norm), self._floor)
         weights, eps_max = 1.0 / norm, norm * self.settings.max_relaxation
-        bounds = np.full(rates0.size, limit)
+        bounds = self._limit_bounds if rates0.size == self._limit_bounds.size else np.full(rates0.size, limit)
         verdict, found = self._run(self.problem, self.main_direct, self.main_parameters,
                                    (sens, rates0, weights, bounds, eps_max), (self.eps,), t_s)
         status = "optimal"
@@ -188,10 +204,10 @@ class CommandLimiter:
                                        (sens, rates0, weights, bounds, eps_max), (self.eps,), t_s)
             if verdict != "optimal":
                 # the refinement missed the least-violation set by solver tolerance: keep its point
-                achieved = float(np.max(np.abs(rates0 + sens @ eps_lv))) - limit
+                achieved = float(np.abs(rates0 + sens @ eps_lv).max()) - limit
                 return LimiterResult(eps_lv, status, achieved, 1e3 * (time.perf_counter() - start))
         if verdict != "optimal":
             raise LimiterError(f"LP ended {verdict} at t={t_s:.3f} s")
         eps = found[0]
-        achieved = float(np.max(np.abs(rates0 + sens @ eps))) - limit
+        achieved = float(np.abs(rates0 + sens @ eps).max()) - limit
         return LimiterResult(eps, status, achieved, 1e3 * (time.perf_counter() - start))

@@ -15,6 +15,7 @@ DAQP gives no verdict. Variable values are read at their canonical columns.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Sequence
 
@@ -75,42 +76,60 @@ class CanonicalLP:
         ids = set(prog.param_id_to_col) - {-1}
         if ids != {p.id for p in parameters}:
             raise CanonicalFormError("the parameters given are not exactly the problem's")
-        self._theta = np.zeros(prog.total_param_size + 1)
-        self._theta[-1] = 1.0  # the constant column
-        self._slots = [(slice(prog.param_id_to_col[p.id], prog.param_id_to_col[p.id] + p.size), p.shape)
-                       for p in parameters]
+        # theta: the values given, each raveled in C order (no per-step transposition), then 1.0;
+        # CVXPY's tensor columns are its own column-major parameter vector: re-index them here
+        self._slots, column_to_theta, start = [], np.empty(prog.total_param_size + 1, dtype=np.intp), 0
+        for p in parameters:
+            col = prog.param_id_to_col[p.id]
+            local_f = np.arange(p.size)
+            local_c = np.ravel_multi_index(np.unravel_index(local_f, p.shape, order="F"), p.shape, order="C") \
+                if p.ndim > 1 else local_f
+            column_to_theta[col + local_f] = start + local_c
+            self._slots.append((slice(start, start + p.size), p.shape))
+            start += p.size
+        column_to_theta[prog.total_param_size] = start  # the constant column
+        self._theta = np.zeros(start + 1)
+        self._theta[-1] = 1.0
+        self._source = column_to_theta[self._source]
         missing = [v.name() for v in variables if v.id not in prog.var_id_to_col]
         if missing:  # e.g. a Variable(nonneg=True): CVXPY substitutes it; pose the attribute as a constraint
             raise CanonicalFormError(f"variables {missing} have no canonical column")
         self._columns = [(v, slice(prog.var_id_to_col[v.id], prog.var_id_to_col[v.id] + v.size)) for v in variables]
-        self._blower = np.full(self.m, -_INF)
+        self._blower = np.full(self.m, -_INF)  # DAQP reads it (checked unchanged in the tests); equalities: h
         self._sense = np.zeros(self.m, dtype=np.int32)
         self._sense[:self.n_eq] = 5  # DAQP: equality
 
     def data(self, values: Sequence[np.ndarray]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(c (n,), G (m, n), h (m,)) of the canonical LP min c'x s.t. G x <= h (first n_eq rows ==)."""
+        """(c (n,), G (m, n), h (m,)) of the canonical LP min c'x s.t. G x <= h (first n_eq rows ==).
+        values: ndarrays, one per parameter in the constructor's order, of the parameters' shapes."""
         theta = self._theta
         for (sl, shape), value in zip(self._slots, values):
-            if np.shape(value) != shape:
-                raise ValueError(f"parameter value of shape {np.shape(value)}, expected {shape}")
-            theta[sl] = np.ravel(value, order="F")  # CVXPY's parameter vector is column-major
+            if value.shape != shape:
+                raise ValueError(f"parameter value of shape {value.shape}, expected {shape}")
+            theta[sl] = value.ravel()
         flat = np.bincount(self._target, weights=self._coef * theta[self._source], minlength=self._size)
         m, n = self.m, self.n
         return flat[m * n + m:], flat[:m * n].reshape(m, n), flat[m * n:m * n + m]
 
     def solve(self, values: Sequence[np.ndarray]) -> DirectSolution:
         c, g, h = self.data(values)
-        blower = self._blower.copy()
-        blower[:self.n_eq] = h[:self.n_eq]
+        blower = self._blower
+        if self.n_eq:
+            blower = blower.copy()
+            blower[:self.n_eq] = h[:self.n_eq]
         x, _, flag, info = daqp.solve(None, c, g, h, blower, self._sense, **DAQP_SETTINGS)
-        iterations = int(info.get("iterations", -1))
+        iterations = info["iterations"]
         if flag == DAQP_INFEASIBLE:
             return DirectSolution("infeasible", None, flag, iterations)
         if flag != DAQP_OPTIMAL:
             return DirectSolution(f"no verdict: DAQP exit flag {flag}", None, flag, iterations)
-        x = np.asarray(x, dtype=float)
-        excess = float(np.max(g @ x - h)) if self.m else 0.0
-        if not np.all(np.isfinite(x)) or excess > FEASIBILITY_TOL * max(1.0, float(np.max(np.abs(h)))):
-            return DirectSolution(f"no verdict: DAQP point violates a row by {excess:.3g}", None, flag, iterations)
+        excess = float((g @ x - h).max()) if self.m else 0.0  # NaN in x makes it NaN: refused below
+        if not math.isfinite(float(x.sum())):  # (a sum overflowing only sends the step to the fallback)
+            return DirectSolution("no verdict: DAQP point not finite", None, flag, iterations)
+        if not excess <= FEASIBILITY_TOL:
+            scale = float(np.abs(h).max()) if self.m else 1.0
+            if not excess <= FEASIBILITY_TOL * max(1.0, scale):
+                return DirectSolution(f"no verdict: DAQP point violates a row by {excess:.3g}", None, flag,
+                                      iterations)
         values_out = {v: x[sl].reshape(v.shape, order="F") for v, sl in self._columns}
         return DirectSolution("optimal", values_out, flag, iterations)

@@ -10,7 +10,7 @@ import pytest
 
 from controller import limiter as limiter_module
 from controller import lp_canonical
-from controller.limiter import CommandLimiter
+from controller.limiter import CommandLimiter, LimiterError
 from controller.lp_canonical import CanonicalFormError, CanonicalLP
 from controller.settings import LimiterSettings
 from harness import run, scenario as scen
@@ -138,3 +138,40 @@ def test_direct_path_refuses_what_it_cannot_solve():
     y = cp.Variable(2, nonneg=True)
     with pytest.raises(CanonicalFormError, match="canonical column"):
         CanonicalLP(cp.Problem(cp.Minimize(cp.sum(y)), [y >= p]), [p], [y])
+
+
+def test_limit_from_the_horizon_equals_solve_from_the_norms(recorded_steps):
+    """``limit`` (the law's call: (N, 3) rates, the reference over the horizon) gives what ``solve``
+    gives with the commands' infinity norms, on LP steps and on an inactive one."""
+    lim = CommandLimiter(LimiterSettings(), 20)
+    rng = np.random.default_rng(4)
+    for rates0, sens, cmd, t_s, status in recorded_steps[::7]:
+        ref_horizon = rng.uniform(-1.0, 1.0, (20, 3)) * cmd  # |.| <= cmd ...
+        ref_horizon[rng.integers(20)] = -cmd  # ... reached once: the same infinity norms
+        a = lim.limit(rates0.reshape(20, 3), sens, ref_horizon, t_s)
+        b = lim.solve(rates0, sens, cmd, t_s)
+        assert a.status == b.status == status and np.array_equal(a.eps, b.eps), t_s
+        assert a.max_violation_rad_s == b.max_violation_rad_s
+    quiet = 0.5 * recorded_steps[0][0] / np.max(np.abs(recorded_steps[0][0]))
+    a = lim.limit(quiet.reshape(20, 3), recorded_steps[0][1], recorded_steps[0][2], 0.1)  # (3,) reference
+    assert a.status == "inactive" and np.all(a.eps == 0.0) and a.max_violation_rad_s == pytest.approx(-0.5)
+    assert not a.eps.flags.writeable  # shared by every inactive step
+
+
+@pytest.mark.parametrize("bad", ["rates", "sensitivity", "reference"])
+def test_limit_refuses_non_finite_data_on_inactive_steps_too(bad):
+    lim = CommandLimiter(LimiterSettings(), 20)
+    rates, sens, ref = np.full((20, 3), 0.5), np.ones((60, 3)), np.full((20, 3), 0.1)
+    {"rates": rates, "sensitivity": sens, "reference": ref}[bad][3, 1] = np.nan
+    with pytest.raises(LimiterError, match="non-finite limiter data at t=0.250"):
+        lim.limit(rates, sens, ref, 0.25)
+
+
+def test_daqp_leaves_the_shared_bounds_and_senses_unchanged(recorded_steps):
+    """The direct path hands DAQP the same lower-bound and sense arrays every step (no copies)."""
+    lim = CommandLimiter(LimiterSettings(), 20)
+    kept = [(d._blower.copy(), d._sense.copy()) for d in (lim.main_direct, lim.lv_direct)]
+    for rates0, sens, cmd, t_s, _ in recorded_steps:
+        lim.solve(rates0, sens, cmd, t_s)
+    for d, (blower, sense) in zip((lim.main_direct, lim.lv_direct), kept):
+        assert np.array_equal(d._blower, blower) and np.array_equal(d._sense, sense)
