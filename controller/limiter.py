@@ -25,9 +25,11 @@ first and the main LP is re-solved with the per-row bounds L + s_k*: status
 the horizon, where V is small) loosens only its own row, not the step-0 rates.
 
 Solving (settings.direct, default): both problems are taken to CVXPY's canonical data once
-(controller.lp_canonical) and each step is solved by DAQP's own API (~0.08 ms against ~1.4 ms
-for ``problem.solve()``); when DAQP gives no verdict, ``problem.solve()`` with settings.solver
-(then HiGHS) decides, counted in ``direct_fallbacks``. direct=False: ``problem.solve()`` only.
+(controller.lp_canonical) and each step is solved by DAQP's own API (the least-violation LP
+presolved: only the rows eps can violate keep their slack); when DAQP gives no verdict,
+``problem.solve()`` with settings.solver (then HiGHS) decides, counted in ``direct_fallbacks``.
+direct=False: ``problem.solve()`` only. The law calls ``limit`` (the inactive test first, on the
+(N, 3) rates; the commands' norms only when the LP is needed).
 """
 
 from __future__ import annotations
@@ -100,8 +102,8 @@ class CommandLimiter:
         self._limit_bounds.setflags(write=False)
         self._warm_up(rows)
         self.main_direct = CanonicalLP(self.problem, self.main_parameters, (self.eps,)) if settings.direct else None
-        self.lv_direct = CanonicalLP(self.least_violation, self.lv_parameters, (self.slack, self.eps_lv)) \
-            if settings.direct else None
+        self.lv_direct = CanonicalLP(self.least_violation, self.lv_parameters, (self.slack, self.eps_lv),
+                                     presolve=True) if settings.direct else None
 
     def _warm_up(self, rows: int) -> None:
         """Solve both problems once so CVXPY's one-time compilation is not paid in the loop."""

@@ -11,6 +11,11 @@ proximal-point mode for an LP), instead of CVXPY's per-solve preparation and unp
 (~70 % of a 1.4-ms ``problem.solve()`` here). The problem itself stays posed in CVXPY: the
 same ``problem.solve()`` is the reference (tests/test_lp_direct.py) and the fallback when
 DAQP gives no verdict. Variable values are read at their canonical columns.
+
+``presolve=True`` (the limiter's least-violation LP: 63 columns, 186 rows, ~0.4 ms in DAQP):
+rows that cannot be active within the bounds set by the singleton rows are dropped and the
+columns then left alone (slacks) fixed, DAQP solves the rest (~16 slacks), and the point must
+satisfy every row of the full LP, else the full LP is solved (``_solve_presolved``).
 """
 
 from __future__ import annotations
@@ -47,7 +52,8 @@ class DirectSolution:
 class CanonicalLP:
     """``solve(values)`` with one value per parameter, in the order given at construction."""
 
-    def __init__(self, problem: cp.Problem, parameters: Sequence[cp.Parameter], variables: Sequence[cp.Variable]):
+    def __init__(self, problem: cp.Problem, parameters: Sequence[cp.Parameter], variables: Sequence[cp.Variable],
+                 presolve: bool = False):
         if not problem.is_dcp(dpp=True):
             raise CanonicalFormError("problem is not DPP")
         data, _, _ = problem.get_problem_data(cp.CLARABEL)
@@ -98,6 +104,19 @@ class CanonicalLP:
         self._blower = np.full(self.m, -_INF)  # DAQP reads it (checked unchanged in the tests); equalities: h
         self._sense = np.zeros(self.m, dtype=np.int32)
         self._sense[:self.n_eq] = 5  # DAQP: equality
+        self.presolve = presolve
+        self.presolve_misses = 0  # presolved points that failed the full problem's rows: solved in full instead
+        if presolve:
+            if self.n_eq:
+                raise CanonicalFormError("presolve is for inequality-only LPs")
+            in_g = target < m * n  # tensor entries of G (target: the A part's flat indices, before c)
+            pattern = np.zeros(m * n, dtype=bool)
+            pattern[target[in_g]] = True
+            self._pattern = pattern.reshape(m, n)
+            count = self._pattern.sum(axis=1)
+            self._single_rows = np.flatnonzero(count == 1)
+            self._single_cols = self._pattern[self._single_rows].argmax(axis=1)
+            self._multi = count > 1
 
     def data(self, values: Sequence[np.ndarray]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(c (n,), G (m, n), h (m,)) of the canonical LP min c'x s.t. G x <= h (first n_eq rows ==).
@@ -113,12 +132,19 @@ class CanonicalLP:
 
     def solve(self, values: Sequence[np.ndarray]) -> DirectSolution:
         c, g, h = self.data(values)
+        if self.presolve:
+            found = self._solve_presolved(c, g, h)
+            if found is not None:
+                return found
         blower = self._blower
         if self.n_eq:
             blower = blower.copy()
             blower[:self.n_eq] = h[:self.n_eq]
         x, _, flag, info = daqp.solve(None, c, g, h, blower, self._sense, **DAQP_SETTINGS)
-        iterations = info["iterations"]
+        return self._verdict(x, flag, info["iterations"], g, h)
+
+    def _verdict(self, x, flag: int, iterations: int, g, h) -> DirectSolution:
+        """DAQP's answer, its point checked against every row of G x <= h."""
         if flag == DAQP_INFEASIBLE:
             return DirectSolution("infeasible", None, flag, iterations)
         if flag != DAQP_OPTIMAL:
@@ -133,3 +159,53 @@ class CanonicalLP:
                                       iterations)
         values_out = {v: x[sl].reshape(v.shape, order="F") for v, sl in self._columns}
         return DirectSolution("optimal", values_out, flag, iterations)
+
+    def _solve_presolved(self, c, g, h) -> DirectSolution | None:
+        """Solve a smaller LP with the same optimum, or None (then the caller solves in full).
+
+        1. bounds lo <= x <= hi from the singleton rows (one structural nonzero);
+        2. drop every other row that cannot be active within those bounds (max over the box of
+           G_i x < h_i): a relaxation, so its optimum is the original's if it satisfies every row;
+        3. a column left only in its singleton rows is then separable: fixed at the bound its cost
+           points to (c_j > 0: lo_j; c_j < 0: hi_j; c_j = 0: either finite one), with those rows;
+        4. DAQP on what is left; its point, completed with the fixed values, must satisfy every row
+           of the full LP (``_verdict``), else None. Infeasible reduced => the full LP is infeasible
+           (the fixed values satisfy their own rows and no other)."""
+        n = self.n
+        rows, cols = self._single_rows, self._single_cols
+        a = g[rows, cols]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            bound = h[rows] / a
+        lo, hi = np.full(n, -_INF), np.full(n, _INF)
+        np.maximum.at(lo, cols[a < 0.0], bound[a < 0.0])
+        np.minimum.at(hi, cols[a > 0.0], bound[a > 0.0])
+        activity = np.maximum(g * lo, g * hi).sum(axis=1)  # |entries| << 1e278: no overflow at +-1e30
+        kept_multi = self._multi & ~(activity < h)
+        used = self._pattern[kept_multi].any(axis=0)
+        value = np.where(c > 0.0, lo, np.where(c < 0.0, hi, np.where(lo > -_INF, lo, hi)))
+        fixed = ~used & (np.abs(value) < _INF)
+        if not fixed.any() and kept_multi.sum() == self._multi.sum():
+            return None  # nothing to remove: the full solve
+        x_fixed = np.where(fixed, value, 0.0)
+        keep_rows = kept_multi.copy()
+        keep_rows[rows] = ~fixed[cols]  # singleton rows of the columns still free
+        keep_cols = ~fixed
+        x = x_fixed
+        flag, iterations = DAQP_OPTIMAL, 0
+        if keep_cols.any():  # (else every column is fixed: nothing left to solve)
+            g_r = g[keep_rows][:, keep_cols]
+            h_r = h[keep_rows] - g[keep_rows] @ x_fixed
+            m_r = h_r.size
+            x_r, _, flag, info = daqp.solve(None, np.ascontiguousarray(c[keep_cols]), g_r, h_r, self._blower[:m_r],
+                                            self._sense[:m_r], **DAQP_SETTINGS)
+            iterations = info["iterations"]
+            if flag == DAQP_INFEASIBLE:
+                return DirectSolution("infeasible", None, flag, iterations)
+            if flag != DAQP_OPTIMAL:
+                return None
+            x[keep_cols] = x_r
+        found = self._verdict(x, flag, iterations, g, h)
+        if found.verdict != "optimal":
+            self.presolve_misses += 1
+            return None
+        return found

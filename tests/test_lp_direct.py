@@ -175,3 +175,103 @@ def test_daqp_leaves_the_shared_bounds_and_senses_unchanged(recorded_steps):
         lim.solve(rates0, sens, cmd, t_s)
     for d, (blower, sense) in zip((lim.main_direct, lim.lv_direct), kept):
         assert np.array_equal(d._blower, blower) and np.array_equal(d._sense, sense)
+
+
+def test_presolved_least_violation_equals_problem_solve_on_recorded_steps(recorded_steps):
+    """The least-violation LP, presolved (rows that cannot be violated within the relaxation box
+    dropped, their slacks fixed at 0), against HiGHS through problem.solve() and against DAQP on
+    the full canonical LP: the same slack sum and eps; the presolve removed most of the LP."""
+    lim = CommandLimiter(LimiterSettings(direct=False, solver="HIGHS"), 20)
+    presolved = CanonicalLP(lim.least_violation, lim.lv_parameters, (lim.slack, lim.eps_lv), presolve=True)
+    full = CanonicalLP(lim.least_violation, lim.lv_parameters, (lim.slack, lim.eps_lv))
+    s = lim.settings
+    calls = []
+    original = lp_canonical.daqp.solve
+
+    def counting(*args, **kwargs):
+        calls.append(args[1].size)  # the number of columns DAQP was given
+        return original(*args, **kwargs)
+
+    checked = 0
+    mp = pytest.MonkeyPatch()
+    mp.setattr(lp_canonical.daqp, "solve", counting)
+    try:
+        for rates0, sens, cmd, t_s, status in recorded_steps:
+            if status != "least_violation":
+                continue
+            norm = np.maximum(np.abs(cmd), s.command_floor)
+            values = (sens, rates0, np.full(rates0.size, s.rate_limit_rad_s), norm * s.max_relaxation)
+            _set(lim.lv_parameters, values)
+            lim._solve(lim.least_violation, t_s)
+            a, b = presolved.solve(values), full.solve(values)
+            assert a.verdict == b.verdict == "optimal", t_s
+            assert a.values[lim.slack].sum() == pytest.approx(lim.least_violation.value, abs=EPS_TOL)
+            assert np.max(np.abs(a.values[lim.eps_lv] - lim.eps_lv.value)) < 1e-7
+            assert np.max(np.abs(a.values[lim.eps_lv] - b.values[lim.eps_lv])) < 1e-9
+            assert np.max(np.abs(a.values[lim.slack] - b.values[lim.slack])) < 1e-9
+            checked += 1
+    finally:
+        mp.undo()
+    assert checked >= 10 and presolved.presolve_misses == 0
+    assert np.median(calls[0::2]) < 0.5 * full.n  # most slacks fixed (measured: ~16 of 60 rows kept)
+
+
+def _box_lp(seed):
+    """A random LP with what the presolve looks for: boxed eps (singleton rows), one slack per
+    row (s >= 0, cost > 0), rows that are and are not reachable within the box."""
+    rng = np.random.default_rng(seed)
+    e, s = cp.Variable(3), cp.Variable(12)
+    a, r, box = cp.Parameter((12, 3)), cp.Parameter(12), cp.Parameter(3, nonneg=True)
+    cost = cp.Parameter(3)
+    problem = cp.Problem(cp.Minimize(cp.sum(s) + cost @ e),
+                         [a @ e + r <= 1 + s, a @ e + r >= -1 - s, e <= box, -box <= e, s >= 0])
+    values = (rng.normal(size=(12, 3)), rng.normal(scale=1.5, size=12), rng.uniform(0.1, 1.0, 3),
+              rng.normal(scale=0.1, size=3))
+    return problem, (a, r, box, cost), (e, s), values
+
+
+@pytest.mark.parametrize("seed", range(12))
+def test_presolve_equals_highs_on_random_box_lps(seed):
+    problem, params, variables, values = _box_lp(seed)
+    _set(params, values)
+    problem.solve(solver="HIGHS", output_flag=False)
+    lp = CanonicalLP(problem, params, variables, presolve=True)
+    sol = lp.solve(values)
+    assert sol.verdict == "optimal" and lp.presolve_misses == 0
+    e, s = variables
+    value = float(np.sum(sol.values[s]) + values[3] @ sol.values[e])
+    assert value == pytest.approx(problem.value, abs=1e-9)
+
+
+def test_presolve_infeasible_and_refused_points(monkeypatch):
+    """Infeasible after presolve is infeasible; a presolved point that misses a row of the full LP
+    is not accepted: the full LP is solved instead, and counted."""
+    e, t = cp.Variable(2), cp.Variable(1)
+    lo = cp.Parameter(2)
+    problem = cp.Problem(cp.Minimize(cp.sum(e) + cp.sum(t)),
+                         [e >= -1.0, e <= 1.0, t >= 0.0, t <= 1.0, t + e[0] <= 5.0,  # t's row: unreachable
+                          e[0] + e[1] >= lo[0], e[0] + e[1] <= lo[1]])
+    lp = CanonicalLP(problem, (lo,), (e, t), presolve=True)
+    calls = []
+    original = lp_canonical.daqp.solve
+
+    def counting(*args, **kwargs):
+        calls.append(args[2].shape)
+        return original(*args, **kwargs)
+
+    monkeypatch.setattr(lp_canonical.daqp, "solve", counting)
+    assert lp.solve((np.array([1.5, -1.5]),)).verdict == "infeasible"
+    assert len(calls) == 1 and calls[0][1] == 2  # decided on e alone: t fixed at 0, its rows gone
+    good = lp.solve((np.array([-1.5, 1.5]),))
+    assert good.verdict == "optimal" and good.values[e].sum() == pytest.approx(-1.5, abs=1e-9)
+    assert good.values[t] == pytest.approx(0.0, abs=1e-12) and lp.presolve_misses == 0
+    calls.clear()
+
+    def wrong_when_presolved(*args, **kwargs):
+        x, f, flag, info = counting(*args, **kwargs)
+        return (x + 5.0 if args[2].shape[0] < lp.m else x), f, flag, info
+
+    monkeypatch.setattr(lp_canonical.daqp, "solve", wrong_when_presolved)
+    again = lp.solve((np.array([-1.5, 1.5]),))
+    assert again.verdict == "optimal" and again.values[e].sum() == pytest.approx(-1.5, abs=1e-9)
+    assert lp.presolve_misses == 1 and len(calls) == 2 and calls[1][0] == lp.m
