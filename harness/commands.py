@@ -323,7 +323,7 @@ def cmd_validate(args) -> int:
         print(f"interrupted: {len(outcome.not_started)} run(s) not started, "
               f"{sum(r.status == 'interrupted' for r in results)} ended early", file=sys.stderr)
     if reportable:
-        html, pdf = _build_report(reportable, out / "report")
+        html, pdf = _build_report(reportable, out / "report", workers=args.workers)
         print(f"report: {html}\n        {pdf or 'no PDF (see above)'}")
     errors = [r for r in results if r.status == "error"]
     for r in errors:
@@ -349,9 +349,10 @@ def _record_lost_run(out_dir: Path, message: str) -> None:
         write_atomic(path, json.dumps(info, indent=2, sort_keys=True))
 
 
-def _build_report(run_dirs: list[Path], out: Path) -> tuple[Path, Path | None]:
+def _build_report(run_dirs: list[Path], out: Path, workers: int | None = None) -> tuple[Path, Path | None]:
     """build_report into a fresh temporary folder beside ``out``, then each file renamed into ``out``:
-    an earlier report is replaced whole or not at all (never a half-written PDF)."""
+    an earlier report is replaced whole or not at all (never a half-written PDF). ``workers``:
+    processes drawing the figures (default: the CPUs available)."""
     import shutil
     import tempfile
 
@@ -360,7 +361,7 @@ def _build_report(run_dirs: list[Path], out: Path) -> tuple[Path, Path | None]:
     rundir.ensure_folder(out)
     tmp = Path(tempfile.mkdtemp(prefix=".report-", dir=out))
     try:
-        built = build_report(run_dirs, tmp)
+        built = build_report(run_dirs, tmp, workers=workers)
         final = []
         for path in built:
             if path is None:  # no PDF on this machine (build_report said why)

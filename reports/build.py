@@ -35,7 +35,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from reports import figures, sections, verdicts
+from reports import figures, pool, sections, verdicts
 from reports.document import FAIL, INFO, PASS, BulletList, Cell, Document, Section, Table
 from reports.render import render_document
 from reports.verdicts import fmt as _fmt
@@ -286,8 +286,13 @@ def _comparison(scen_cases: list[dict], plants: list[str]) -> Section:
     return sec
 
 
-def _scenario_section(name: str, scen_cases: list[dict], plants: list[str]) -> Section:
-    runs = [r for c in scen_cases for p in plants for r in [c["runs"].get(p)] if r is not None]
+def _scenario_runs(scen_cases: list[dict], plants: list[str]) -> list[dict]:
+    return [r for c in scen_cases for p in plants for r in [c["runs"].get(p)] if r is not None]
+
+
+def _scenario_section(name: str, scen_cases: list[dict], plants: list[str], figs=None) -> Section:
+    """figs: the scenario's figures when drawn already (build_document draws them in parallel)."""
+    runs = _scenario_runs(scen_cases, plants)
     info = runs[0]["info"]
     sc = info["scenario"]
     label = scen_cases[0]["label"]
@@ -303,7 +308,8 @@ def _scenario_section(name: str, scen_cases: list[dict], plants: list[str]) -> S
         facts += [f"configuration {i + 1}: {c['label']}" + (" (baseline)" if i == 0 else "")
                   for i, c in enumerate(scen_cases)]
     sec.add(BulletList(facts))
-    figs = figures.scenario_figures(runs, by_case=len(scen_cases) > 1)
+    if figs is None:
+        figs = figures.scenario_figures(runs, by_case=len(scen_cases) > 1)
     if sc_limiter_off(info):
         for f in figs:
             f.caption += " Flown without the LP limiter (the ablation of paper Fig. 6)."
@@ -427,17 +433,40 @@ def _provenance_section(runs: list[dict], cases: list[dict], plants: list[str]) 
     return sec
 
 
-def build_document(runs: list[dict], generated: str) -> Document:
+def _draw(state: dict, key: tuple):
+    """One task of build_document's parallel part: a scenario's figures, or the extension sections."""
+    kind, name = key
+    if kind == "extensions":
+        return sorted(sections.extension_sections(state["runs"]), key=lambda s: s.order)
+    scen_cases = state["by_name"][name]
+    return figures.scenario_figures(_scenario_runs(scen_cases, state["plants"]), by_case=len(scen_cases) > 1)
+
+
+def _draw_cost(state: dict, key: tuple) -> float:
+    """Rows of history a task plots (the extension sections first: several identification figures)."""
+    kind, name = key
+    if kind == "extensions":
+        return float("inf")
+    return float(sum(len(r["df"]) for r in _scenario_runs(state["by_name"][name], state["plants"])))
+
+
+def build_document(runs: list[dict], generated: str, workers: int = 1) -> Document:
+    """The report as a Document; its figures (the slow part) drawn by ``workers`` processes
+    (reports.pool: the same bytes whatever the count)."""
     cases = assign_cases(runs)
     plants = sorted({r["plant"] for r in runs}, key=_plant_key)
     cases.sort(key=lambda c: GROUP_ORDER.index(c["group"]) if c["group"] in GROUP_ORDER else len(GROUP_ORDER))
     banner, verdict_section = verdicts.verdict_sections(cases, plants)
     scen_names = list(dict.fromkeys(c["scenario"] for c in cases))
+    state = {"runs": runs, "plants": plants,
+             "by_name": {name: [c for c in cases if c["scenario"] == name] for name in scen_names}}
+    keys = [("scenario", name) for name in scen_names] + [("extensions", None)]
+    drawn = dict(zip(keys, pool.run_ordered(_draw, keys, state, workers, cost=lambda k: _draw_cost(state, k))))
     scenario_secs = Section("Scenarios", ["One section per scenario: its description, the figures (paper runs: the "
                                           "paper's figure numbers and reference lines), plant agreement, and "
                                           "comparisons when several configurations were given."], anchor="scenarios")
     for name in scen_names:
-        scenario_secs.add(_scenario_section(name, [c for c in cases if c["scenario"] == name], plants))
+        scenario_secs.add(_scenario_section(name, state["by_name"][name], plants, drawn[("scenario", name)]))
     doc = Document(
         "vvroll validation report",
         ["Paper: Maneuvering Flight Control (receding-horizon LQ with pointwise relinearization and LP command "
@@ -446,16 +475,19 @@ def build_document(runs: list[dict], generated: str) -> Document:
     ablation = _ablation_section(cases, plants)
     if ablation:
         doc.sections.append(ablation)
-    doc.sections += sorted(sections.extension_sections(runs), key=lambda s: s.order)
+    doc.sections += drawn[("extensions", None)]
     doc.sections.append(_provenance_section(runs, cases, plants))
     return doc
 
 
-def build_report(run_dirs: list[Path], out_dir: Path, generated: str | None = None) -> tuple[Path, Path | None]:
+def build_report(run_dirs: list[Path], out_dir: Path, generated: str | None = None,
+                 workers: int | None = None) -> tuple[Path, Path | None]:
     """Write report.html and report.pdf into out_dir; return their paths (pdf None if WeasyPrint
-    cannot run on this machine; the reason goes to stderr)."""
+    cannot run on this machine; the reason goes to stderr). ``workers``: processes drawing the
+    figures (default: the CPUs this process may use; the bytes do not depend on it)."""
     if not run_dirs:
         raise ReportInputError("no run folders given")
     runs = [load_run(Path(p)) for p in run_dirs]
     generated = generated or dt.datetime.now().strftime("%Y-%m-%d %H:%M")
-    return render_document(build_document(runs, generated), Path(out_dir), "report")
+    workers = pool.default_workers() if workers is None else workers
+    return render_document(build_document(runs, generated, workers), Path(out_dir), "report")

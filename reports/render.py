@@ -13,9 +13,11 @@ it the HTML is still written and the PDF is skipped with the reason on stderr.
 
 from __future__ import annotations
 
+import base64
 import logging
 import re
 import sys
+import tempfile
 from pathlib import Path
 
 import jinja2
@@ -84,8 +86,29 @@ def write_pdf(html: str, pdf_path: Path, base_dir: Path) -> Path | None:
         return None
     for name in ("weasyprint", "fontTools"):
         logging.getLogger(name).setLevel(logging.ERROR)
-    weasyprint.HTML(string=html, base_url=str(base_dir)).write_pdf(str(pdf_path))
+    with tempfile.TemporaryDirectory(prefix="vvroll-figures-") as figures:
+        # the figures as files: WeasyPrint then parses ~1 MB of HTML instead of ~13 MB of base64
+        # (about 0.6 s of a 17-s PDF); the PDF is the same
+        weasyprint.HTML(string=images_to_files(html, Path(figures)), base_url=str(base_dir)).write_pdf(str(pdf_path))
     return pdf_path
+
+
+_DATA_PNG = re.compile(r'src="data:image/png;base64,([A-Za-z0-9+/=]*)"')
+
+
+def images_to_files(html: str, folder: Path) -> str:
+    """The HTML with every embedded PNG (src="data:image/png;base64,...") written to a file in
+    ``folder`` and referenced by its absolute file URL instead."""
+    count = 0
+
+    def to_file(match):
+        nonlocal count
+        count += 1
+        path = folder / f"figure-{count}.png"
+        path.write_bytes(base64.b64decode(match.group(1)))
+        return f'src="{path.as_uri()}"'
+
+    return _DATA_PNG.sub(to_file, html)
 
 
 def render_document(doc: Document, out_dir: Path, stem: str = "report") -> tuple[Path, Path | None]:

@@ -82,7 +82,7 @@ def _fake_validate(monkeypatch, tmp_path, general_verdict, gating):
                                           (crit,), j.scenario.name)
                                 for j in jobs if not j.scenario.name.endswith(commands.ABLATION_SUFFIX)], [], False)
     monkeypatch.setattr(execute, "run_jobs", run_jobs)
-    monkeypatch.setattr(commands, "_build_report", lambda dirs, out: (out / "report.html", None))
+    monkeypatch.setattr(commands, "_build_report", lambda dirs, out, **kw: (out / "report.html", None))
 
 
 @pytest.mark.parametrize("verdict,gating,strict,rc", [("FAIL", True, True, 1), ("FAIL", True, False, 0),

@@ -1,0 +1,100 @@
+"""The report drawn by several processes (reports.pool) is the report drawn by one: same HTML
+bytes; a dead figure worker costs nothing but time; RGB figures are the same pixels as
+matplotlib's RGBA PNG; the PDF reads the figures from files. Short truth runs (~10 s)."""
+
+import base64
+import dataclasses
+import io
+import os
+import signal
+
+import numpy as np
+import pytest
+from PIL import Image
+
+from harness import scenario
+from harness.run import run_scenario
+from reports import plots, pool
+from reports.build import build_document, load_run
+from reports.render import images_to_files, render_html
+
+
+@pytest.fixture(scope="module")
+def short_runs(tmp_path_factory):
+    root = tmp_path_factory.mktemp("runs")
+    dirs = []
+    for name in ("vv-roll-rudder-failure", "alpha-pulse"):
+        s = dataclasses.replace(scenario.resolve(name), duration_s=0.6)
+        for plant in ("truth", "jsbsim"):
+            assert run_scenario(s, plant, root / name / plant).status == "completed"
+            dirs.append(root / name / plant)
+    return dirs
+
+
+def test_the_report_is_the_same_bytes_with_one_or_two_figure_processes(short_runs):
+    serial = render_html(build_document([load_run(d) for d in short_runs], "TEST", workers=1))
+    parallel = render_html(build_document([load_run(d) for d in short_runs], "TEST", workers=2))
+    assert serial.count("data:image/png;base64,") >= 12  # both scenarios' figures, the extensions' too
+    assert parallel == serial
+
+
+def _square(state, key):
+    return state["base"] + key * key
+
+
+def _die_on_three(state, key):
+    if key == 3 and os.getpid() != state["parent"]:
+        os.kill(os.getpid(), signal.SIGKILL)  # only in a worker: the parent's retry computes it
+    return key * 10
+
+
+def _raise_on_two(state, key):
+    if key == 2:
+        raise ValueError("a bug in a figure")
+    return key
+
+
+def test_results_come_back_in_key_order_whatever_the_cost_order():
+    keys = list(range(7))
+    out = pool.run_ordered(_square, keys, {"base": 1}, workers=2, cost=lambda k: (k * 37) % 5)
+    assert out == [1 + k * k for k in keys]
+
+
+def test_a_dead_figure_worker_is_made_up_in_the_parent(capsys):
+    out = pool.run_ordered(_die_on_three, list(range(6)), {"parent": os.getpid()}, workers=2)
+    assert out == [k * 10 for k in range(6)]
+    assert "figure worker process died" in capsys.readouterr().err
+
+
+def test_an_exception_in_a_figure_is_raised_as_in_a_serial_build():
+    with pytest.raises(ValueError, match="a bug in a figure"):
+        pool.run_ordered(_raise_on_two, list(range(4)), None, workers=2)
+    with pytest.raises(ValueError, match="a bug in a figure"):
+        pool.run_ordered(_raise_on_two, list(range(4)), None, workers=1)
+
+
+def test_rgb_figure_has_the_pixels_of_matplotlibs_rgba_png():
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+    fig = Figure(figsize=(6, 2.5))
+    FigureCanvasAgg(fig)
+    ax = fig.subplots()
+    ax.plot([0, 1, 2], [0, 1, 0.5], marker="o", label=r"$\alpha$")
+    ax.legend()
+    fig.tight_layout()
+    reference = io.BytesIO()
+    fig.savefig(reference, format="png", dpi=100)
+    rgba = np.asarray(Image.open(reference))
+    ours = Image.open(io.BytesIO(base64.b64decode(plots.png_b64(fig))))
+    assert ours.mode == "RGB" and rgba[..., 3].min() == 255
+    assert np.array_equal(np.asarray(ours), rgba[..., :3])
+    fig.patch.set_alpha(0.0)  # a transparent figure keeps its alpha channel
+    assert Image.open(io.BytesIO(base64.b64decode(plots.png_b64(fig)))).mode == "RGBA"
+
+
+def test_embedded_figures_go_to_files_for_the_pdf(tmp_path):
+    png = base64.b64encode(b"\x89PNG fake").decode()
+    html = f'<p>a</p><img alt="x" src="data:image/png;base64,{png}"><img src="data:image/png;base64,{png}">'
+    out = images_to_files(html, tmp_path)
+    assert "base64" not in out and out.count('src="file://') == 2
+    assert (tmp_path / "figure-2.png").read_bytes() == b"\x89PNG fake"
