@@ -4,7 +4,8 @@ Continuous 8-state model xi = (P, Q, R, alpha, beta, de, da, dr):
     xi_dot = [[A, B], [0, -1/tau]] xi + [[0], [1/tau]] u + [[c], [0]]
 with u the actuator commands (rad). Discretized by zero-order hold at dt: the
 matrix exponential of the augmented [[Ac, Bc, cc], [0, 0, 0]] (the intercept is a
-constant input), giving xi_{k+1} = Ad xi_k + Bd u_k + cd.
+constant input), giving xi_{k+1} = Ad xi_k + Bd u_k + cd. The exponential is the compiled
+Pade / scaling-and-squaring one of controller.riccati (equal to scipy.linalg.expm to rounding).
 """
 
 from __future__ import annotations
@@ -12,9 +13,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.linalg import expm
-
 from controller.linearization import Linearization
+from controller.riccati import expm_checked as expm
 
 N_FAST = 5
 N_ACT = 3
@@ -46,11 +46,16 @@ def continuous_augmented(lin: Linearization, tau_s) -> tuple[np.ndarray, np.ndar
 
 
 def discretize(lin: Linearization, tau_s, dt_s: float) -> DiscreteModel:
-    """Zero-order-hold discretization of the augmented model (exact for held u and c)."""
-    ac, bc, cc = continuous_augmented(lin, tau_s)
+    """Zero-order-hold discretization of the augmented model (exact for held u and c):
+    e^(big dt), big = [[Ac, Bc, cc], [0, 0, 0]] (12x12), filled directly (the hot path)."""
     big = np.zeros((N_XI + N_ACT + 1, N_XI + N_ACT + 1))
-    big[:N_XI, :N_XI] = ac
-    big[:N_XI, N_XI:N_XI + N_ACT] = bc
-    big[:N_XI, -1] = cc
-    e = expm(big * dt_s)
-    return DiscreteModel(ad=e[:N_XI, :N_XI], bd=e[:N_XI, N_XI:N_XI + N_ACT], cd=e[:N_XI, -1], dt_s=dt_s)
+    big[:N_FAST, :N_FAST] = lin.a
+    big[:N_FAST, N_FAST:N_XI] = lin.b
+    big[:N_FAST, -1] = lin.c
+    for i, tau in enumerate(tau_s):
+        big[N_FAST + i, N_FAST + i] = -1.0 / tau
+        big[N_FAST + i, N_XI + i] = 1.0 / tau
+    big *= dt_s
+    e = expm(big)
+    return DiscreteModel(ad=np.ascontiguousarray(e[:N_XI, :N_XI]), bd=np.ascontiguousarray(e[:N_XI, N_XI:N_XI + N_ACT]),
+                         cd=np.ascontiguousarray(e[:N_XI, -1]), dt_s=dt_s)

@@ -13,6 +13,7 @@ z_k = z_{k-1} + dt (r_relaxed_{k-1} - C x_k).
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass
 from typing import Callable
@@ -112,31 +113,33 @@ class RecedingHorizonController:
         t0 = time.perf_counter()
         s = self.settings
         self._update_model(state.t_s)
-        x_fast = np.array(state.fast_state)
-        if not np.all(np.isfinite(x_fast)):
+        fast = state.fast_state
+        if not all(map(math.isfinite, fast)):
             raise ValueError(f"non-finite measured state at t={state.t_s:.3f} s")
+        x_fast = np.array(fast)
         ident = None
         if self.identified is not None:
             self.derivatives, ident = self.identified.update(state, roll_stick=abs(pilot.p_rad_s) > 0.0)
         if self.last_reference is not None:
-            self.z = self.z + s.dt_s * (self.last_reference - x_fast[[0, 3, 4]])
+            self.z = self.z + s.dt_s * (self.last_reference - np.array((fast[0], fast[3], fast[4])))
         ref = np.array([self.roll_filter.step(pilot.p_rad_s, s.dt_s),
                         self.alpha_filter.step(pilot.alpha_stab_rad, s.dt_s),
                         self.beta_filter.step(pilot.beta_rad, s.dt_s)])
 
         if s.reference_preview:
             n = s.horizon_steps - 1
-            later = np.column_stack([self.roll_filter.preview(pilot.p_rad_s, n, s.dt_s),
-                                     self.alpha_filter.preview(pilot.alpha_stab_rad, n, s.dt_s),
-                                     self.beta_filter.preview(pilot.beta_rad, n, s.dt_s)])
-            ref_horizon = np.vstack([ref, later])
+            ref_horizon = np.empty((n + 1, 3))
+            ref_horizon[0] = ref
+            ref_horizon[1:, 0] = self.roll_filter.preview(pilot.p_rad_s, n, s.dt_s)
+            ref_horizon[1:, 1] = self.alpha_filter.preview(pilot.alpha_stab_rad, n, s.dt_s)
+            ref_horizon[1:, 2] = self.beta_filter.preview(pilot.beta_rad, n, s.dt_s)
         else:
             ref_horizon = ref
 
         lin = linearize(self.derivatives, x_fast, state.theta_stab_rad, state.phi_stab_rad)
         model = discretize(lin, s.actuator_tau_s, s.dt_s)
         t1 = time.perf_counter()
-        xi0 = np.concatenate([x_fast, state.surfaces_rad])
+        xi0 = np.array(fast + tuple(state.surfaces_rad))
         horizon = self.lq.solve(model, lin, xi0, self.z, ref_horizon, roll_stick=abs(pilot.p_rad_s) > 0.0)
         t2 = time.perf_counter()
         if s.limiter.enabled:

@@ -31,6 +31,7 @@ from scipy.linalg.lapack import dpotrf, dpotrs
 from controller.design_model import N_ACT, N_FAST, N_XI, DiscreteModel
 from controller.linearization import Linearization
 from controller.settings import ControllerSettings
+from controller.riccati import horizon, warm_up
 from controller.terminal import dare_doubling, equilibrium, infinite_horizon_problem
 
 TRACKED_ROWS = (0, 3, 4)  # P, alpha, beta in xi
@@ -105,7 +106,10 @@ class HorizonLQ:
         self.tau_tiled = np.tile(np.asarray(settings.actuator_tau_s, dtype=float), n)
         base = np.concatenate([self.wt[:3] ** 2, wz2[:3], self.wd[:3] ** 2])
         self.stage_w = {rs: np.concatenate([base, self.wa2[rs][:5]]) for rs in (True, False)}  # controller.terminal order
-        self._terminal_cache: tuple | None = None  # (model, roll_stick, P): analysis re-solves one model
+        self.tau = np.asarray(settings.actuator_tau_s, dtype=float)
+        self._no_terminal = (np.zeros((N_XI + 3, N_XI + 3)), np.zeros((N_XI + 3, 4)))
+        self._terminal_cache: tuple | None = None
+        warm_up()  # compile or load the kernels now, not in the first control step  # (model, roll_stick, P): analysis re-solves one model
 
     def _toeplitz(self, blocks: np.ndarray) -> np.ndarray:
         """(n, r, 3) impulse-response blocks -> (n r, 3 n) block lower-Toeplitz matrix."""
@@ -155,7 +159,13 @@ class HorizonLQ:
 
     def first_move_gains(self, model: DiscreteModel, lin: Linearization, roll_stick: bool) -> tuple[np.ndarray, np.ndarray]:
         """(F 3x8, F_z 3x3): d(u_0)/d(xi0) and d(u_0)/d(z0) at this linearization, exact (the optimum is
-        affine in the data), from one factorization: base, 8 unit states, 3 unit integrators."""
+        affine in the data): the first stage's Riccati feedback gain K_0."""
+        k0 = self._riccati(model, lin, np.zeros(N_XI), np.zeros(3), np.zeros(3), roll_stick)[-1]
+        return k0[:, :N_XI], k0[:, N_XI:]
+
+    def first_move_gains_dense(self, model: DiscreteModel, lin: Linearization, roll_stick: bool) -> tuple[np.ndarray, np.ndarray]:
+        """``first_move_gains`` from the condensed normal equations (one factorization: base, 8 unit
+        states, 3 unit integrators); the reference for tests."""
         xi0s = np.hstack([np.zeros((N_XI, 1)), np.eye(N_XI), np.zeros((N_XI, 3))])
         z0s = np.hstack([np.zeros((3, 1 + N_XI)), np.eye(3)])
         h, rhs, _, _ = self._normal_equations(model, lin, xi0s, z0s, np.zeros(3), roll_stick)
@@ -169,7 +179,30 @@ class HorizonLQ:
     def solve(self, model: DiscreteModel, lin: Linearization, xi0, z0, reference, roll_stick: bool) -> HorizonSolution:
         """Optimal horizon for state xi0 (8,), integrators z0 (3,) and the reference (P rad/s,
         alpha rad, beta rad): either (3,), held over the horizon, or (N, 3), r_1 .. r_N. du_dr is the
-        sensitivity to a constant offset added to every r_k (what the limiter changes)."""
+        sensitivity to a constant offset added to every r_k (what the limiter changes).
+        Solved by the compiled Riccati recursion of controller.riccati."""
+        u, du_dr, rates, drates, defl, ddefl, _ = self._riccati(model, lin, xi0, z0, reference, roll_stick)
+        return HorizonSolution(u, du_dr, rates, drates, defl, ddefl)
+
+    def _riccati(self, model: DiscreteModel, lin: Linearization, xi0, z0, reference, roll_stick: bool):
+        n = self.n
+        r = np.asarray(reference, dtype=float)
+        ref = np.ascontiguousarray(np.broadcast_to(r, (n, 3)) if r.shape == (3,) else r.reshape(n, 3))
+        if self.settings.terminal_cost == "dare":
+            p_term = self.terminal_weight(model, lin, bool(roll_stick))
+            xi_ss0, dxi_dr = equilibrium(lin)
+            x_ss = np.zeros((N_XI + 3, 4))
+            x_ss[:N_XI, 0] = xi_ss0 + dxi_dr @ ref[-1]
+            x_ss[:N_XI, 1:] = dxi_dr
+        else:
+            p_term, x_ss = self._no_terminal
+        return horizon(model.ad, model.bd, model.cd, lin.ab, lin.c, np.asarray(xi0, dtype=float),
+                       np.asarray(z0, dtype=float), ref, self.stage_w[bool(roll_stick)], self.dt, p_term, x_ss,
+                       self.tau)
+
+    def solve_dense(self, model: DiscreteModel, lin: Linearization, xi0, z0, reference, roll_stick: bool) -> HorizonSolution:
+        """``solve`` by the condensed normal equations H U = b (Cholesky): the reference the Riccati
+        kernel is tested against (tests/test_riccati.py), ~5x slower."""
         n = self.n
         xi0 = np.asarray(xi0, dtype=float)
         h, rhs, dfl, dfl_f = self._normal_equations(model, lin, xi0[:, None], np.asarray(z0, dtype=float)[:, None],

@@ -73,8 +73,18 @@ class RollFlyingQualitiesFilter:
 
     def preview(self, p_pilot_rad_s: float, n: int, dt_s: float) -> np.ndarray:
         """(n,) outputs of the next n steps with the pilot input held (mode switches included);
-        the state is unchanged."""
-        y0 = self.apply.y
-        out = np.array([self.step(p_pilot_rad_s, dt_s) for _ in range(n)])
+        the state is unchanged. Stepped while the output's sign is opposite the pilot's (a
+        reversal); after that the branch cannot change (the output approaches the held input
+        monotonically), so the rest is the closed form of that branch."""
+        p, y0 = p_pilot_rad_s, self.apply.y
+        out = np.empty(n)
+        k = 0
+        while k < n and p * self.apply.y < 0.0:
+            out[k] = self.step(p, dt_s)
+            k += 1
+        if k < n:
+            y = self.apply.y
+            tau = self.apply.tau_s if abs(p) >= abs(y) else self.tau_arrest_s
+            out[k:] = p + (y - p) * math.exp(-dt_s / tau) ** np.arange(1, n - k + 1)
         self.apply.y = y0
         return out

@@ -33,3 +33,16 @@ def _fine(y0, p, seconds, h=1e-6):
 def test_reversal_step_equals_the_continuous_switching_filter(y0, p):
     roll = RollFlyingQualitiesFilter(0.8, 0.4, initial_rad_s=y0)
     assert roll.step(p, 0.01) == pytest.approx(_fine(y0, p, 0.01), abs=2e-6)
+
+
+@pytest.mark.parametrize("y0, p", [(TRIM_P_RAD_S, -2.1), (2.0, -2.0), (0.5, 0.2), (-0.3, -1.0), (0.4, 0.0),
+                                   (0.0, 0.0), (-1.5, 0.01)])
+def test_preview_equals_stepping_the_filter(y0, p):
+    """The preview (stepped through a reversal, then the closed form of the branch it settles on)
+    equals stepping a copy of the filter, and leaves the filter's state alone."""
+    roll = RollFlyingQualitiesFilter(0.8, 0.4, initial_rad_s=y0)
+    preview = roll.preview(p, 40, 0.01)
+    assert roll.y == y0
+    copy = RollFlyingQualitiesFilter(0.8, 0.4, initial_rad_s=y0)
+    stepped = [copy.step(p, 0.01) for _ in range(40)]
+    assert preview == pytest.approx(stepped, rel=1e-13, abs=1e-15)

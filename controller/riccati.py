@@ -1,0 +1,434 @@
+"""Compiled kernels of the per-step design: ZOH matrix exponential and the horizon LQ by Riccati recursion.
+
+The horizon problem of controller.lq (paper Sec. IV B, D), in the state x_k = (xi_k, z_k) (11),
+xi the 8-state design model and z the three integrators:
+
+    x_{k+1} = Phi x_k + Gamma u_k + phi_k,   Phi = [[Ad, 0], [-dt C Ad, I]],  Gamma = [[Bd], [-dt C Bd]],
+                                           phi_k = [cd; dt r_{k+1} - dt C cd]
+    stage k = 0..N-1:  rho_k' W rho_k,  rho_k = M_x x_k + M_u u_k + m_k  (14 rows, W diagonal)
+        rows 0-2  C xi_{k+1} - r_{k+1}          tracking of P, alpha, beta
+        rows 3-5  z_{k+1}                        integrals
+        rows 6-8  delta_{k+1} - delta_k          actuator increments
+        rows 9-13 [A B] xi_{k+1} + c             accelerations
+    terminal: (x_N - x_ss)' P_T (x_N - x_ss)     (P_T = 0 for the paper's law)
+
+is solved by the backward Riccati recursion of its value function V_k(x) = x' P_k x + 2 p_k' x,
+then a forward rollout u_k = K_k x_k + k_k. The problem is linear in its data, so extra columns
+carry the sensitivity to a constant offset on every r_k (what the LP limiter changes): for those,
+x_0 = 0, cd = c = 0, phi_k = [0; dt e_j], the tracking row -e_j and x_ss its offset part.
+
+This is the same quadratic program as the condensed normal equations in controller.lq
+(``HorizonLQ.solve_dense``, tested equal); it costs O(N n^3) instead of O((3N)^3) and, compiled
+with numba, a few tens of microseconds. Units: rad, rad/s, s as in controller.lq.
+"""
+
+from __future__ import annotations
+
+from math import factorial
+
+import numpy as np
+from numba import njit
+
+N_FAST, N_ACT, N_XI, N_Z = 5, 3, 8, 3
+N_X = N_XI + N_Z
+N_RES = 14
+TRACKED = (0, 3, 4)  # P, alpha, beta in xi
+
+@njit(cache=True)
+def _mm(a, b, out, alpha, beta):
+    """out = alpha a @ b + beta out, for small dense matrices (beta = 0: out is only written).
+    Loop order i, e, j: the inner loop runs along rows of b and out, which vectorizes."""
+    m, p = a.shape[0], b.shape[1]
+    for i in range(m):
+        if beta == 0.0:
+            for j in range(p):
+                out[i, j] = 0.0
+        elif beta != 1.0:
+            for j in range(p):
+                out[i, j] *= beta
+        for e in range(a.shape[1]):
+            aie = alpha * a[i, e]
+            for j in range(p):
+                out[i, j] += aie * b[e, j]
+
+
+@njit(cache=True)
+def _mtm(a, b, out, alpha, beta):
+    """out = alpha a' @ b + beta out, for small dense matrices (beta = 0: out is only written)."""
+    m, p = a.shape[1], b.shape[1]
+    if beta == 0.0:
+        out[:m, :p] = 0.0
+    elif beta != 1.0:
+        out[:m, :p] *= beta
+    for e in range(a.shape[0]):
+        for i in range(m):
+            aei = alpha * a[e, i]
+            for j in range(p):
+                out[i, j] += aei * b[e, j]
+
+
+@njit(cache=True)
+def _solve_spd3(h, b):
+    """h^-1 b for a symmetric positive definite 3x3 h (Cholesky); raises if h is not."""
+    l00 = h[0, 0]
+    if not l00 > 0.0:
+        raise np.linalg.LinAlgError("LQ stage Hessian not positive definite")
+    l00 = np.sqrt(l00)
+    l10 = h[1, 0] / l00
+    l20 = h[2, 0] / l00
+    d1 = h[1, 1] - l10 * l10
+    if not d1 > 0.0:
+        raise np.linalg.LinAlgError("LQ stage Hessian not positive definite")
+    l11 = np.sqrt(d1)
+    l21 = (h[2, 1] - l20 * l10) / l11
+    d2 = h[2, 2] - l20 * l20 - l21 * l21
+    if not d2 > 0.0:
+        raise np.linalg.LinAlgError("LQ stage Hessian not positive definite")
+    l22 = np.sqrt(d2)
+    x = np.empty_like(b)
+    for j in range(b.shape[1]):
+        y0 = b[0, j] / l00
+        y1 = (b[1, j] - l10 * y0) / l11
+        y2 = (b[2, j] - l20 * y0 - l21 * y1) / l22
+        x2 = y2 / l22
+        x1 = (y1 - l21 * x2) / l11
+        x0 = (y0 - l10 * x1 - l20 * x2) / l00
+        x[0, j], x[1, j], x[2, j] = x0, x1, x2
+    return x
+
+
+def _pade_coefficients(m: int) -> np.ndarray:
+    """b_j = (2m - j)! m! / ((2m)! j! (m - j)!), j = 0..m: the degree-m diagonal Pade approximant of e^x."""
+    return np.array([factorial(2 * m - j) * factorial(m) / (factorial(2 * m) * factorial(j) * factorial(m - j))
+                     for j in range(m + 1)])
+
+
+# Degrees 3, 5, 7, 9, 13 and their 1-norm thresholds theta_m, Higham (2005), "The scaling and
+# squaring method for the matrix exponential revisited", SIAM J. Matrix Anal. Appl. 26(4), Table 2.3
+# (the choice scipy.linalg.expm makes).
+_THETA = np.array([1.495585217958292e-2, 2.539398330063230e-1, 9.504178996162932e-1, 2.097847961257068e0,
+                   5.371920351148152e0])
+_PADE = np.zeros((5, 14))
+for _row, _m in enumerate((3, 5, 7, 9, 13)):
+    _PADE[_row, :_m + 1] = _pade_coefficients(_m)
+
+
+def interruptible(kernel):
+    """``kernel`` (a numba dispatcher) called so that a signal handler's exception stays itself: a
+    KeyboardInterrupt raised by a handler while the dispatcher boxes its result comes out of numba as
+    "SystemError: ... returned a result with an exception set" (seen: SIGINT mid-run recorded as a
+    crash); it is re-raised as the KeyboardInterrupt it was."""
+    def call(*args):
+        try:
+            return kernel(*args)
+        except SystemError as exc:
+            cause, seen = exc, 0
+            while isinstance(cause, SystemError) and seen < 8:  # numba may nest them
+                cause, seen = cause.__cause__ or cause.__context__, seen + 1
+            if isinstance(cause, KeyboardInterrupt):
+                raise cause from None
+            raise
+    call.__doc__ = kernel.__doc__
+    call.__name__ = kernel.__name__
+    call.kernel = kernel
+    return call
+
+
+@njit(cache=True)
+def expm(a: np.ndarray) -> np.ndarray:
+    """e^a for a small dense square a (the 12x12 augmented ZOH matrix): the diagonal Pade approximant
+    of the lowest degree 3, 5, 7, 9 whose threshold covers ||a||_1, else degree 13 with scaling and
+    squaring (Higham 2005); equal to scipy.linalg.expm to rounding (tests/test_riccati.py)."""
+    n = a.shape[0]
+    norm1 = 0.0
+    for j in range(n):
+        col = 0.0
+        for i in range(n):
+            col += abs(a[i, j])
+        norm1 = max(norm1, col)
+    row, s = 4, 0
+    for cand in range(4):
+        if norm1 <= _THETA[cand]:
+            row = cand
+            break
+    if row == 4 and norm1 > _THETA[4]:
+        s = int(np.ceil(np.log2(norm1 / _THETA[4])))
+    x = np.ascontiguousarray(a) / (2.0 ** s)
+    b = _PADE[row]
+    ident = np.eye(n)
+    x2 = np.empty((n, n))
+    _mm(x, x, x2, 1.0, 0.0)
+    u_in = b[1] * ident + b[3] * x2  # U = x u_in (odd terms), V (even terms)
+    v = b[0] * ident + b[2] * x2
+    if row == 4:  # degree 13: U = x [x6 (b13 x6 + b11 x4 + b9 x2) + b7 x6 + b5 x4 + b3 x2 + b1 I]
+        x4 = np.empty((n, n))
+        x6 = np.empty((n, n))
+        _mm(x2, x2, x4, 1.0, 0.0)
+        _mm(x4, x2, x6, 1.0, 0.0)
+        _mm(x6, b[13] * x6 + b[11] * x4 + b[9] * x2, u_in, 1.0, 1.0)
+        u_in += b[7] * x6 + b[5] * x4
+        _mm(x6, b[12] * x6 + b[10] * x4 + b[8] * x2, v, 1.0, 1.0)
+        v += b[6] * x6 + b[4] * x4
+    else:
+        xp = x2.copy()
+        for j in range(4, 2 * row + 4, 2):  # even powers x^4 .. x^(deg - 1), deg = 2 row + 3
+            nxt = np.empty((n, n))
+            _mm(xp, x2, nxt, 1.0, 0.0)
+            xp = nxt
+            u_in += b[j + 1] * xp
+            v += b[j] * xp
+    u = np.empty((n, n))
+    _mm(x, u_in, u, 1.0, 0.0)
+    r = np.linalg.solve(v - u, v + u)
+    tmp = np.empty((n, n))
+    for _ in range(s):
+        _mm(r, r, tmp, 1.0, 0.0)
+        r[:] = tmp
+    return r
+
+
+@njit(cache=True)
+def _stage_matrices(ad, bd, cd, ab, c, dt):
+    """M_x (14x11), M_u (14x3) and m_c (14,) = out_next phi_c + [0; 0; 0; c], phi_c = [cd; -dt C cd]
+    the part of phi_k that does not depend on k (out_next: the residual rows as functions of
+    x_{k+1})."""
+    phi = np.zeros((N_X, N_X))
+    gam = np.zeros((N_X, N_ACT))
+    phi[:N_XI, :N_XI] = ad
+    gam[:N_XI, :] = bd
+    phi_c = np.zeros(N_X)
+    phi_c[:N_XI] = cd
+    for i in range(N_Z):
+        t = TRACKED[i]
+        phi[N_XI + i, N_XI + i] = 1.0
+        for j in range(N_XI):
+            phi[N_XI + i, j] = -dt * ad[t, j]
+        for j in range(N_ACT):
+            gam[N_XI + i, j] = -dt * bd[t, j]
+        phi_c[N_XI + i] = -dt * cd[t]
+    out = np.zeros((N_RES, N_X))
+    for i in range(N_Z):
+        out[i, TRACKED[i]] = 1.0
+        out[3 + i, N_XI + i] = 1.0
+        out[6 + i, N_FAST + i] = 1.0
+    out[9:14, :N_XI] = ab
+    m_x = np.zeros((N_RES, N_X))
+    m_u = np.zeros((N_RES, N_ACT))
+    _mm(out, phi, m_x, 1.0, 0.0)
+    _mm(out, gam, m_u, 1.0, 0.0)
+    for i in range(N_ACT):
+        m_x[6 + i, N_FAST + i] -= 1.0  # increments: delta_{k+1} - delta_k
+    m_c = np.zeros(N_RES)
+    for i in range(N_RES):
+        for j in range(N_X):
+            m_c[i] += out[i, j] * phi_c[j]
+    m_c[9:14] += c
+    return m_x, m_u, phi_c, m_c
+
+
+@njit(cache=True)
+def horizon_riccati(ad, bd, cd, ab, c, xi0, z0, ref, w, dt, p_term, x_ss, tau):
+    """The horizon optimum and its reference sensitivity (module docstring).
+
+    ad (8x8), bd (8x3), cd (8,): the discrete design model; ab (5x8) = [A B], c (5,): the
+    continuous accelerations' model; xi0 (8,), z0 (3,); ref (N, 3): r_1..r_N (P rad/s, alpha rad,
+    beta rad); w (14,): squared residual weights (tracked, integrals, increments, accelerations);
+    dt (s); p_term (11x11) terminal weight (zeros: none); x_ss (11, 4): terminal target for the data
+    column and for unit reference offsets; tau (3,) actuator time constants (s). All C-contiguous.
+
+    Returns u (N, 3), du_dr (3N, 3), rates (N, 3) (u_k - delta_k)/tau, drates (3N, 3),
+    deflections (N+1, 3) delta_0..delta_N, ddefl (3N, 3) for delta_1..delta_N, k0 (3 x 11) the
+    first move's feedback gain on x_0 = (xi0, z0).
+
+    The products with Phi and Gamma use their structure (Phi = [[Ad, 0], [-dt C Ad, I]],
+    Gamma = [[Bd], [-dt C Bd]]): P Phi = [(P_xi - dt P_z C) Ad, P_z], P Gamma = (P_xi - dt P_z C) Bd and
+    Phi' X = [Ad' (X_xi - dt C' X_z); X_z], Gamma' X = Bd' (X_xi - dt C' X_z).
+    """
+    n = ref.shape[0]
+    ncol = 4  # the data, then unit offsets on the three references
+    m_x, m_u, phi_c, m_c = _stage_matrices(ad, bd, cd, ab, c, dt)
+    mxw = np.ascontiguousarray(m_x.T * w)  # (11 x 14) M_x' W
+    muw = np.ascontiguousarray(m_u.T * w)  # (3 x 14)
+    q = np.empty((N_X, N_X))
+    r = np.empty((N_ACT, N_ACT))
+    st = np.empty((N_ACT, N_X))  # S' = M_u' W M_x
+    _mm(mxw, m_x, q, 1.0, 0.0)
+    _mm(muw, m_u, r, 1.0, 0.0)
+    _mm(muw, m_x, st, 1.0, 0.0)
+    # linear terms q_k = M_x' W m_k, s_k = M_u' W m_k: m_k = m_c + (the references' rows), so
+    # q_k = qc + dq r_{k+1} for the data and dq for the offsets (dq_j = dt M_x'W[:, 3+j] - M_x'W[:, j])
+    qc = np.zeros(N_X)
+    sc = np.zeros(N_ACT)
+    for e in range(N_RES):
+        for i in range(N_X):
+            qc[i] += mxw[i, e] * m_c[e]
+        for i in range(N_ACT):
+            sc[i] += muw[i, e] * m_c[e]
+    dq = np.empty((N_X, N_Z))
+    ds = np.empty((N_ACT, N_Z))
+    for j in range(N_Z):
+        for i in range(N_X):
+            dq[i, j] = dt * mxw[i, 3 + j] - mxw[i, j]
+        for i in range(N_ACT):
+            ds[i, j] = dt * muw[i, 3 + j] - muw[i, j]
+
+    # backward: V_k(x) = x' P x + 2 p' x
+    pk = p_term.copy()
+    pv = np.zeros((N_X, ncol))
+    _mm(p_term, x_ss, pv, -1.0, 0.0)
+    gains = np.empty((n, N_ACT, N_X))
+    ffs = np.empty((n, N_ACT, ncol))
+    ptil = np.empty((N_X, N_XI))  # P_xi - dt P_z C
+    xa = np.empty((N_X, N_XI))  # (P Phi)_xi-columns = ptil Ad
+    xt = np.empty((N_XI, N_X))  # X_xi - dt C' X_z of X = P Phi
+    y = np.empty((N_X, N_ACT))  # P Gamma
+    yt = np.empty((N_XI, N_ACT))
+    huu = np.empty((N_ACT, N_ACT))
+    hux = np.empty((N_ACT, N_X))
+    hu = np.empty((N_ACT, ncol))
+    v = np.empty((N_X, ncol))
+    vt = np.empty((N_XI, ncol))
+    hx = np.empty((N_X, ncol))
+    adx = np.empty((N_XI, N_X))
+    adv = np.empty((N_XI, ncol))
+    pnew = np.empty((N_X, N_X))
+    for k in range(n - 1, -1, -1):
+        for a in range(N_X):
+            for b in range(N_XI):
+                ptil[a, b] = pk[a, b]
+            for i in range(N_Z):
+                ptil[a, TRACKED[i]] -= dt * pk[a, N_XI + i]
+        _mm(ptil, ad, xa, 1.0, 0.0)
+        _mm(ptil, bd, y, 1.0, 0.0)
+        for a in range(N_XI):  # xt = X_xi - dt C' X_z, X = [xa, P_z]
+            for b in range(N_XI):
+                xt[a, b] = xa[a, b]
+            for b in range(N_Z):
+                xt[a, N_XI + b] = pk[a, N_XI + b]
+        for i in range(N_Z):
+            t = TRACKED[i]
+            for b in range(N_XI):
+                xt[t, b] -= dt * xa[N_XI + i, b]
+            for b in range(N_Z):
+                xt[t, N_XI + b] -= dt * pk[N_XI + i, N_XI + b]
+        for a in range(N_XI):
+            for b in range(N_ACT):
+                yt[a, b] = y[a, b]
+        for i in range(N_Z):
+            for b in range(N_ACT):
+                yt[TRACKED[i], b] -= dt * y[N_XI + i, b]
+        huu[:] = r  # R + Gamma' P Gamma
+        _mtm(bd, yt, huu, 1.0, 1.0)
+        hux[:] = st  # S' + Gamma' P Phi
+        _mtm(bd, xt, hux, 1.0, 1.0)
+        # v = P phi_k + p_{k+1}
+        for a in range(N_X):
+            acc = pv[a, 0]
+            for e in range(N_X):
+                acc += pk[a, e] * phi_c[e]
+            for i in range(N_Z):
+                acc += dt * pk[a, N_XI + i] * ref[k, i]
+                v[a, 1 + i] = pv[a, 1 + i] + dt * pk[a, N_XI + i]
+            v[a, 0] = acc
+        for a in range(N_XI):
+            for b in range(ncol):
+                vt[a, b] = v[a, b]
+        for i in range(N_Z):
+            for b in range(ncol):
+                vt[TRACKED[i], b] -= dt * v[N_XI + i, b]
+        # hu = s_k + Gamma' v; hx = q_k + Phi' v
+        for a in range(N_ACT):
+            acc = sc[a]
+            for i in range(N_Z):
+                acc += ds[a, i] * ref[k, i]
+                hu[a, 1 + i] = ds[a, i]
+            hu[a, 0] = acc
+        _mtm(bd, vt, hu, 1.0, 1.0)
+        _mtm(ad, vt, adv, 1.0, 0.0)
+        for a in range(N_X):
+            acc = qc[a]
+            for i in range(N_Z):
+                acc += dq[a, i] * ref[k, i]
+                hx[a, 1 + i] = dq[a, i]
+            hx[a, 0] = acc
+            for b in range(ncol):
+                hx[a, b] += adv[a, b] if a < N_XI else v[a, b]
+        sol_x = _solve_spd3(huu, hux)  # Huu^-1 hux
+        sol_u = _solve_spd3(huu, hu)  # Huu^-1 hu
+        for a in range(N_ACT):
+            for b in range(N_X):
+                gains[k, a, b] = -sol_x[a, b]
+            for b in range(ncol):
+                ffs[k, a, b] = -sol_u[a, b]
+        # P = Q + Phi' P Phi - hux' Huu^-1 hux;  p = hx - hux' Huu^-1 hu
+        _mtm(ad, xt, adx, 1.0, 0.0)
+        for a in range(N_X):
+            for b in range(N_X):
+                pnew[a, b] = q[a, b] + (adx[a, b] if a < N_XI else (xa[a, b] if b < N_XI else pk[a, b]))
+        _mtm(hux, sol_x, pnew, -1.0, 1.0)
+        pv[:] = hx
+        _mtm(hux, sol_u, pv, -1.0, 1.0)
+        for a in range(N_X):
+            for b in range(a, N_X):
+                sym = 0.5 * (pnew[a, b] + pnew[b, a])
+                pk[a, b] = sym
+                pk[b, a] = sym
+    # forward rollout, all columns at once: x_0 = (xi0, z0) for the data, 0 for the offsets;
+    # xi_{k+1} = Ad xi + Bd u + cd (data), z_{k+1} = z + dt (r_{k+1} - C xi_{k+1}) (r = e_j: offsets)
+    xi = np.zeros((N_XI, ncol))
+    z = np.zeros((N_Z, ncol))
+    xi[:, 0] = xi0
+    z[:, 0] = z0
+    u = np.empty((n, N_ACT))
+    du = np.empty((N_ACT * n, N_ACT))
+    rates = np.empty((n, N_ACT))
+    drates = np.empty((N_ACT * n, N_ACT))
+    defl = np.empty((n + 1, N_ACT))
+    ddefl = np.empty((N_ACT * n, N_ACT))
+    defl[0] = xi0[N_FAST:]
+    uk = np.empty((N_ACT, ncol))
+    xn = np.empty((N_XI, ncol))
+    for k in range(n):
+        for i in range(N_ACT):
+            for j in range(ncol):
+                acc = ffs[k, i, j]
+                for e in range(N_XI):
+                    acc += gains[k, i, e] * xi[e, j]
+                for e in range(N_Z):
+                    acc += gains[k, i, N_XI + e] * z[e, j]
+                uk[i, j] = acc
+        for i in range(N_ACT):
+            u[k, i] = uk[i, 0]
+            rates[k, i] = (uk[i, 0] - xi[N_FAST + i, 0]) / tau[i]
+            for j in range(N_ACT):
+                du[N_ACT * k + i, j] = uk[i, 1 + j]
+                drates[N_ACT * k + i, j] = (uk[i, 1 + j] - xi[N_FAST + i, 1 + j]) / tau[i]
+        _mm(ad, xi, xn, 1.0, 0.0)
+        _mm(bd, uk, xn, 1.0, 1.0)
+        for a in range(N_XI):
+            xn[a, 0] += cd[a]
+        xi[:] = xn
+        for i in range(N_Z):
+            t = TRACKED[i]
+            z[i, 0] += dt * (ref[k, i] - xn[t, 0])
+            for j in range(N_Z):
+                z[i, 1 + j] += dt * ((1.0 if i == j else 0.0) - xn[t, 1 + j])
+        for i in range(N_ACT):
+            defl[k + 1, i] = xi[N_FAST + i, 0]
+            for j in range(N_ACT):
+                ddefl[N_ACT * k + i, j] = xi[N_FAST + i, 1 + j]
+    return u, du, rates, drates, defl, ddefl, gains[0].copy()
+
+
+expm_checked = interruptible(expm)
+horizon = interruptible(horizon_riccati)
+
+
+def warm_up() -> None:
+    """Compile (or load from numba's cache) both kernels now, not in the first control step."""
+    ad = np.eye(N_XI)
+    bd = np.vstack([np.zeros((N_FAST, N_ACT)), np.eye(N_ACT)])
+    expm(np.zeros((N_XI + N_ACT + 1, N_XI + N_ACT + 1)))
+    horizon_riccati(ad, bd, np.zeros(N_XI), np.ones((N_FAST, N_XI)), np.zeros(N_FAST), np.zeros(N_XI),
+                    np.zeros(N_Z), np.zeros((1, N_Z)), np.ones(N_RES), 0.01, np.zeros((N_X, N_X)),
+                    np.zeros((N_X, 4)), np.ones(N_ACT))
