@@ -45,8 +45,9 @@ class ClosedLoopModes:
     only surface is dead (lambda = 1 with the whole rudder lost, whatever the controller knows).
     integrator_share: (11,) participation of the integrator states z in each pole (0..1; the
     participation factors |l_k r_k| of the left/right eigenvectors, normalized per pole, summed over z).
-    max_real_non_integrator_s_1_s: max Re(s) over the poles with integrator_share < INTEGRATOR_SHARE.
-    max_real_integrator_s_1_s: max Re(s) over the integrators' poles (share >= INTEGRATOR_SHARE);
+    max_real_non_integrator_s_1_s: max Re(s) over the other poles.
+    max_real_integrator_s_1_s: max Re(s) over the integrators' poles (share >= INTEGRATOR_SHARE) and the
+    held ones (|lambda - 1| <= MARGINAL without an aircraft part: a dead surface held where it is);
     ~0 (to rounding) for an integrator that drives a surface with no effect, a pure integrator."""
 
     eigenvalues: np.ndarray
@@ -95,7 +96,12 @@ def frozen_closed_loop(lq: HorizonLQ, model: DiscreteModel, lin: Linearization, 
         zeta, freq = float(damping[i]), float(abs(s[i].imag))
     else:
         zeta, freq = float("nan"), float("nan")
-    integ = share >= INTEGRATOR_SHARE
+    # set apart with the integrators: a pole at lambda = 1 to rounding that does not move the aircraft,
+    # i.e. a dead surface held where it is (with a whole surface lost, a repeated lambda = 1 splits its
+    # participation arbitrarily between the integrator and the dead actuator: 0.0 or +-7e-14 1/s, a coin
+    # flip for a "< 0" verdict)
+    held = ~moves & (np.abs(lam - 1.0) <= MARGINAL)
+    integ = (share >= INTEGRATOR_SHARE) | held
     return ClosedLoopModes(eigenvalues=lam, s_1_s=s, spectral_radius=float(np.max(np.abs(lam))),
                            max_real_s_1_s=float(np.max(s.real)), unstable_modes=int(np.sum(np.abs(lam) > 1.0 + MARGINAL)), min_damping=zeta,
                            least_damped_freq_rad_s=freq, integrator_share=share,

@@ -335,3 +335,19 @@ def test_closed_loop_analysis_flags_the_lateral_divergence_we_flew(derivatives_f
     assert 4.0 < low.least_damped_freq_rad_s < 6.0  # the ~1.3-s period seen in the time history
     default = results[Weights().rdot_scale_without_roll_stick]
     assert default.min_damping >= 0.1 and default.max_real_s_1_s < 0 and default.unstable_modes == 0
+
+
+def test_a_dead_surface_held_at_lambda_one_is_set_apart_with_the_integrators(derivatives):
+    """Whole rudder lost, told: two poles at lambda = 1 (the beta integrator and the dead rudder held
+    where it is), neither moving the aircraft. Their split between 'integrator' and 'other' was
+    arbitrary (0.0 vs -7e-14 1/s flipped a '< 0' verdict between two builds); both are set apart now."""
+    dead = dataclasses.replace(derivatives, c_n_dr=0.0, c_l_dr=0.0, c_y_dr=0.0)
+    settings = ControllerSettings()
+    lq = HorizonLQ(settings)
+    for x in ([-1.0, 0.1, 0.05, 0.05, 0.01], [0.0, 0.0, 0.0, 0.0, 0.0]):
+        lin = linearize(dead, np.array(x), 0.1, 0.5)
+        model = discretize(lin, settings.actuator_tau_s, settings.dt_s)
+        modes = frozen_closed_loop(lq, model, lin, model, True)
+        assert np.sum(np.abs(modes.eigenvalues - 1.0) < 1e-9) == 2
+        assert modes.max_real_non_integrator_s_1_s < -1e-3  # the aircraft's own slowest mode, not rounding
+        assert abs(modes.max_real_integrator_s_1_s) < 1e-9

@@ -111,3 +111,4 @@ def test_a_signal_during_a_kernel_call_stays_a_keyboard_interrupt():
         signal.setitimer(signal.ITIMER_REAL, 0)
         signal.signal(signal.SIGALRM, previous)
     assert caught and set(caught) == {Stop}, set(caught)
+
