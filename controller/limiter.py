@@ -169,10 +169,13 @@ class CommandLimiter:
         reference over the horizon ((N, 3) or (3,): P rad/s, alpha rad, beta rad), computed only
         when the LP is needed. rates_rad_s: (N, 3) or (3N,) predicted rates."""
         worst = float(np.abs(rates_rad_s).max()) - self.settings.rate_limit_rad_s  # NaN: not <= 0
-        if worst <= 0.0 and np.isfinite(rate_sensitivity).all() and np.isfinite(reference_horizon).all():
+        finite = np.isfinite(rate_sensitivity).all() and np.isfinite(reference_horizon).all()
+        if worst <= 0.0 and finite:
             return LimiterResult(NO_RELAXATION, "inactive", worst, 0.0)
+        if not (finite and math.isfinite(worst)):
+            raise LimiterError(f"non-finite limiter data at t={t_s:.3f} s (predicted rates, sensitivity or command)")
         command_norm = np.abs(np.atleast_2d(reference_horizon)).max(axis=0)
-        return self.solve(np.reshape(rates_rad_s, -1), rate_sensitivity, command_norm, t_s)
+        return self._relax(np.reshape(rates_rad_s, -1), rate_sensitivity, command_norm, worst, t_s)
 
     def solve(self, rates0_rad_s, rate_sensitivity, command_inf_norm, t_s: float) -> LimiterResult:
         """rates0_rad_s: (3N,) predicted rates; rate_sensitivity: (3N, 3), rad/s per unit eps;
@@ -187,6 +190,11 @@ class CommandLimiter:
             raise LimiterError(f"non-finite limiter data at t={t_s:.3f} s (predicted rates, sensitivity or command)")
         if worst <= 0.0:
             return LimiterResult(NO_RELAXATION, "inactive", worst, 0.0)
+        return self._relax(rates0, sens, cmd_norm, worst, t_s)
+
+    def _relax(self, rates0, sens, cmd_norm, worst: float, t_s: float) -> LimiterResult:
+        """The LP step, on checked data: (3N,) rates, (3N, 3) sensitivity, (3,) norms, worst > 0."""
+        limit = self.settings.rate_limit_rad_s
         start = time.perf_counter()
         norm = np.maximum(np.abs(cmd_norm), self._floor)
         weights, eps_max = 1.0 / norm, norm * self.settings.max_relaxation

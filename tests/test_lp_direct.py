@@ -23,16 +23,17 @@ def recorded_steps(tmp_path_factory):
     """Limiter inputs of every step where the LP ran, alpha pulse with half the elevator (truth):
     optimal steps and infeasible ones (least violation)."""
     steps = []
-    original = CommandLimiter.solve
+    original = CommandLimiter.limit
 
-    def recording(self, rates0, sens, cmd, t_s):
-        result = original(self, rates0, sens, cmd, t_s)
+    def recording(self, rates, sens, ref_horizon, t_s):
+        result = original(self, rates, sens, ref_horizon, t_s)
         if result.status != "inactive":
-            steps.append((np.array(rates0, float), np.array(sens, float), np.array(cmd, float), t_s, result.status))
+            cmd = np.max(np.abs(np.atleast_2d(ref_horizon)), axis=0)  # the commands' infinity norms
+            steps.append((np.array(rates, float).reshape(-1), np.array(sens, float), cmd, t_s, result.status))
         return result
 
     mp = pytest.MonkeyPatch()
-    mp.setattr(CommandLimiter, "solve", recording)
+    mp.setattr(CommandLimiter, "limit", recording)
     try:
         run.run_scenario(scen.resolve("alpha-pulse-elevator-failure"), "truth", tmp_path_factory.mktemp("rec"))
     finally:
