@@ -174,7 +174,9 @@ class CommandLimiter:
             return LimiterResult(NO_RELAXATION, "inactive", worst, 0.0)
         if not (finite and math.isfinite(worst)):
             raise LimiterError(f"non-finite limiter data at t={t_s:.3f} s (predicted rates, sensitivity or command)")
-        command_norm = np.abs(np.atleast_2d(reference_horizon)).max(axis=0)
+        command_norm = np.abs(reference_horizon)
+        if command_norm.ndim == 2:
+            command_norm = command_norm.max(axis=0)
         return self._relax(np.reshape(rates_rad_s, -1), rate_sensitivity, command_norm, worst, t_s)
 
     def solve(self, rates0_rad_s, rate_sensitivity, command_inf_norm, t_s: float) -> LimiterResult:
@@ -190,13 +192,13 @@ class CommandLimiter:
             raise LimiterError(f"non-finite limiter data at t={t_s:.3f} s (predicted rates, sensitivity or command)")
         if worst <= 0.0:
             return LimiterResult(NO_RELAXATION, "inactive", worst, 0.0)
-        return self._relax(rates0, sens, cmd_norm, worst, t_s)
+        return self._relax(rates0, sens, np.abs(cmd_norm), worst, t_s)
 
     def _relax(self, rates0, sens, cmd_norm, worst: float, t_s: float) -> LimiterResult:
-        """The LP step, on checked data: (3N,) rates, (3N, 3) sensitivity, (3,) norms, worst > 0."""
+        """The LP step, on checked data: (3N,) rates, (3N, 3) sensitivity, (3,) norms >= 0, worst > 0."""
         limit = self.settings.rate_limit_rad_s
         start = time.perf_counter()
-        norm = np.maximum(np.abs(cmd_norm), self._floor)
+        norm = np.maximum(cmd_norm, self._floor)
         weights, eps_max = 1.0 / norm, norm * self.settings.max_relaxation
         bounds = self._limit_bounds if rates0.size == self._limit_bounds.size else np.full(rates0.size, limit)
         verdict, found = self._run(self.problem, self.main_direct, self.main_parameters,

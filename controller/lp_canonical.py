@@ -100,7 +100,8 @@ class CanonicalLP:
         missing = [v.name() for v in variables if v.id not in prog.var_id_to_col]
         if missing:  # e.g. a Variable(nonneg=True): CVXPY substitutes it; pose the attribute as a constraint
             raise CanonicalFormError(f"variables {missing} have no canonical column")
-        self._columns = [(v, slice(prog.var_id_to_col[v.id], prog.var_id_to_col[v.id] + v.size)) for v in variables]
+        self._columns = [(v, slice(prog.var_id_to_col[v.id], prog.var_id_to_col[v.id] + v.size), v.ndim == 1)
+                         for v in variables]
         self._blower = np.full(self.m, -_INF)  # DAQP reads it (checked unchanged in the tests); equalities: h
         self._sense = np.zeros(self.m, dtype=np.int32)
         self._sense[:self.n_eq] = 5  # DAQP: equality
@@ -157,7 +158,7 @@ class CanonicalLP:
             if not excess <= FEASIBILITY_TOL * max(1.0, scale):
                 return DirectSolution(f"no verdict: DAQP point violates a row by {excess:.3g}", None, flag,
                                       iterations)
-        values_out = {v: x[sl].reshape(v.shape, order="F") for v, sl in self._columns}
+        values_out = {v: x[sl] if flat else x[sl].reshape(v.shape, order="F") for v, sl, flat in self._columns}
         return DirectSolution("optimal", values_out, flag, iterations)
 
     def _solve_presolved(self, c, g, h) -> DirectSolution | None:
