@@ -169,7 +169,10 @@ class CommandLimiter:
         reference over the horizon ((N, 3) or (3,): P rad/s, alpha rad, beta rad), computed only
         when the LP is needed. rates_rad_s: (N, 3) or (3N,) predicted rates."""
         worst = float(np.abs(rates_rad_s).max()) - self.settings.rate_limit_rad_s  # NaN: not <= 0
-        finite = np.isfinite(rate_sensitivity).all() and np.isfinite(reference_horizon).all()
+        # a finite sum of the sums means every entry is finite; else look entry by entry (an overflowing
+        # sum of finite entries is finite data)
+        finite = math.isfinite(float(rate_sensitivity.sum()) + float(reference_horizon.sum())) or (
+            bool(np.isfinite(rate_sensitivity).all()) and bool(np.isfinite(reference_horizon).all()))
         if worst <= 0.0 and finite:
             return LimiterResult(NO_RELAXATION, "inactive", worst, 0.0)
         if not (finite and math.isfinite(worst)):

@@ -160,12 +160,22 @@ def test_limit_from_the_horizon_equals_solve_from_the_norms(recorded_steps):
 
 
 @pytest.mark.parametrize("bad", ["rates", "sensitivity", "reference"])
-def test_limit_refuses_non_finite_data_on_inactive_steps_too(bad):
+@pytest.mark.parametrize("value", [np.nan, np.inf, -np.inf])
+def test_limit_refuses_non_finite_data_on_inactive_steps_too(bad, value):
     lim = CommandLimiter(LimiterSettings(), 20)
     rates, sens, ref = np.full((20, 3), 0.5), np.ones((60, 3)), np.full((20, 3), 0.1)
-    {"rates": rates, "sensitivity": sens, "reference": ref}[bad][3, 1] = np.nan
+    {"rates": rates, "sensitivity": sens, "reference": ref}[bad][3, 1] = value
     with pytest.raises(LimiterError, match="non-finite limiter data at t=0.250"):
         lim.limit(rates, sens, ref, 0.25)
+
+
+def test_limit_takes_huge_finite_data_for_finite():
+    """Sums that overflow are not non-finite data: the entry-by-entry check decides."""
+    lim = CommandLimiter(LimiterSettings(), 20)
+    sens = np.full((60, 3), 1e307)
+    with np.errstate(over="ignore"):
+        res = lim.limit(np.full((20, 3), 0.5), sens, np.full((20, 3), 0.1), 0.25)
+    assert res.status == "inactive"
 
 
 def test_daqp_leaves_the_shared_bounds_and_senses_unchanged(recorded_steps):
