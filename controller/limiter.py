@@ -104,6 +104,8 @@ class CommandLimiter:
         self.main_direct = CanonicalLP(self.problem, self.main_parameters, (self.eps,)) if settings.direct else None
         self.lv_direct = CanonicalLP(self.least_violation, self.lv_parameters, (self.slack, self.eps_lv),
                                      presolve=True) if settings.direct else None
+        self.main_slices = self.main_direct.slices((self.eps,)) if settings.direct else None
+        self.lv_slices = self.lv_direct.slices((self.slack, self.eps_lv)) if settings.direct else None
 
     def _warm_up(self, rows: int) -> None:
         """Solve both problems once so CVXPY's one-time compilation is not paid in the loop."""
@@ -144,15 +146,15 @@ class CommandLimiter:
             else:
                 problem.solve(solver=solver)
 
-    def _run(self, problem: cp.Problem, direct: CanonicalLP | None, parameters, values, variables,
+    def _run(self, problem: cp.Problem, direct: CanonicalLP | None, slices, parameters, values, variables,
              t_s: float) -> tuple[str, tuple | None]:
         """("optimal" | "infeasible" | CVXPY's status, the variables' values when optimal): DAQP on the
         canonical data when direct, else (or without a DAQP verdict) ``problem.solve()``."""
         if direct is not None:
-            sol = direct.solve(values)
-            if sol.verdict == "optimal":
-                return "optimal", tuple(sol.values[v] for v in variables)
-            if sol.verdict == "infeasible":
+            verdict, x, _, _ = direct.solve_point(values)
+            if verdict == "optimal":
+                return "optimal", tuple(x[sl] for sl in slices)
+            if verdict == "infeasible":
                 return "infeasible", None
             self.direct_fallbacks += 1
         for p, v in zip(parameters, values):
@@ -204,18 +206,18 @@ class CommandLimiter:
         norm = np.maximum(cmd_norm, self._floor)
         weights, eps_max = 1.0 / norm, norm * self.settings.max_relaxation
         bounds = self._limit_bounds if rates0.size == self._limit_bounds.size else np.full(rates0.size, limit)
-        verdict, found = self._run(self.problem, self.main_direct, self.main_parameters,
+        verdict, found = self._run(self.problem, self.main_direct, self.main_slices, self.main_parameters,
                                    (sens, rates0, weights, bounds, eps_max), (self.eps,), t_s)
         status = "optimal"
         if verdict == "infeasible":
             status = "least_violation"
-            verdict_lv, found_lv = self._run(self.least_violation, self.lv_direct, self.lv_parameters,
+            verdict_lv, found_lv = self._run(self.least_violation, self.lv_direct, self.lv_slices, self.lv_parameters,
                                              (sens, rates0, bounds, eps_max), (self.slack, self.eps_lv), t_s)
             if verdict_lv != "optimal":
                 raise LimiterError(f"least-violation LP ended {verdict_lv} at t={t_s:.3f} s")
             slack, eps_lv = found_lv
             bounds = limit + np.maximum(slack, 0.0) + FEASIBILITY_MARGIN
-            verdict, found = self._run(self.problem, self.main_direct, self.main_parameters,
+            verdict, found = self._run(self.problem, self.main_direct, self.main_slices, self.main_parameters,
                                        (sens, rates0, weights, bounds, eps_max), (self.eps,), t_s)
             if verdict != "optimal":
                 # the refinement missed the least-violation set by solver tolerance: keep its point

@@ -132,6 +132,21 @@ class CanonicalLP:
         return flat[m * n + m:], flat[:m * n].reshape(m, n), flat[m * n:m * n + m]
 
     def solve(self, values: Sequence[np.ndarray]) -> DirectSolution:
+        verdict, x, flag, iterations = self.solve_point(values)
+        if verdict != "optimal":
+            return DirectSolution(verdict, None, flag, iterations)
+        values_out = {v: x[sl] if flat else x[sl].reshape(v.shape, order="F") for v, sl, flat in self._columns}
+        return DirectSolution("optimal", values_out, flag, iterations)
+
+    def slices(self, variables: Sequence[cp.Variable]) -> list[slice]:
+        """Where 1-D variables sit in ``solve_point``'s x (the hot path reads them there)."""
+        where = {v.id: (sl, flat) for v, sl, flat in self._columns}
+        if not all(v.id in where and where[v.id][1] for v in variables):
+            raise CanonicalFormError("slices: only 1-D variables given at construction")
+        return [where[v.id][0] for v in variables]
+
+    def solve_point(self, values: Sequence[np.ndarray]) -> tuple[str, np.ndarray | None, int, int]:
+        """(verdict as in DirectSolution, canonical x when optimal, DAQP's exit flag, iterations)."""
         c, g, h = self.data(values)
         if self.presolve:
             found = self._solve_presolved(c, g, h)
@@ -144,24 +159,22 @@ class CanonicalLP:
         x, _, flag, info = daqp.solve(None, c, g, h, blower, self._sense, **DAQP_SETTINGS)
         return self._verdict(x, flag, info["iterations"], g, h)
 
-    def _verdict(self, x, flag: int, iterations: int, g, h) -> DirectSolution:
+    def _verdict(self, x, flag: int, iterations: int, g, h) -> tuple[str, np.ndarray | None, int, int]:
         """DAQP's answer, its point checked against every row of G x <= h."""
         if flag == DAQP_INFEASIBLE:
-            return DirectSolution("infeasible", None, flag, iterations)
+            return "infeasible", None, flag, iterations
         if flag != DAQP_OPTIMAL:
-            return DirectSolution(f"no verdict: DAQP exit flag {flag}", None, flag, iterations)
+            return f"no verdict: DAQP exit flag {flag}", None, flag, iterations
         excess = float((g @ x - h).max()) if self.m else 0.0  # NaN in x makes it NaN: refused below
         if not math.isfinite(float(x.sum())):  # (a sum overflowing only sends the step to the fallback)
-            return DirectSolution("no verdict: DAQP point not finite", None, flag, iterations)
+            return "no verdict: DAQP point not finite", None, flag, iterations
         if not excess <= FEASIBILITY_TOL:
             scale = float(np.abs(h).max()) if self.m else 1.0
             if not excess <= FEASIBILITY_TOL * max(1.0, scale):
-                return DirectSolution(f"no verdict: DAQP point violates a row by {excess:.3g}", None, flag,
-                                      iterations)
-        values_out = {v: x[sl] if flat else x[sl].reshape(v.shape, order="F") for v, sl, flat in self._columns}
-        return DirectSolution("optimal", values_out, flag, iterations)
+                return f"no verdict: DAQP point violates a row by {excess:.3g}", None, flag, iterations
+        return "optimal", x, flag, iterations
 
-    def _solve_presolved(self, c, g, h) -> DirectSolution | None:
+    def _solve_presolved(self, c, g, h) -> tuple[str, np.ndarray | None, int, int] | None:
         """Solve a smaller LP with the same optimum, or None (then the caller solves in full).
 
         1. bounds lo <= x <= hi from the singleton rows (one structural nonzero);
@@ -201,12 +214,12 @@ class CanonicalLP:
                                             self._sense[:m_r], **DAQP_SETTINGS)
             iterations = info["iterations"]
             if flag == DAQP_INFEASIBLE:
-                return DirectSolution("infeasible", None, flag, iterations)
+                return "infeasible", None, flag, iterations
             if flag != DAQP_OPTIMAL:
                 return None
             x[keep_cols] = x_r
         found = self._verdict(x, flag, iterations, g, h)
-        if found.verdict != "optimal":
+        if found[0] != "optimal":
             self.presolve_misses += 1
             return None
         return found
