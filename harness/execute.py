@@ -24,6 +24,7 @@ from collections import deque
 from dataclasses import dataclass
 from pathlib import Path
 
+from controller.riccati import warm_up
 from harness import interrupt
 from harness.scenario import Scenario
 
@@ -149,6 +150,7 @@ def run_jobs(jobs: list[Job], workers: int, force: bool = False, on_start=None, 
     if workers < 1:
         raise ValueError("workers must be >= 1")
     ctx = _context()
+    warm_up()  # the controller's compiled kernels, once here: forked runs inherit them (no load, no compile)
     pending = deque((i, 0) for i in range(len(jobs)))
     running: list[_Running] = []
     results: dict[int, object] = {}
