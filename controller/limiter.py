@@ -42,6 +42,7 @@ from dataclasses import dataclass
 import cvxpy as cp
 import numpy as np
 
+from controller import lp_kernels
 from controller.lp_canonical import CanonicalLP
 from controller.settings import LimiterSettings
 
@@ -170,11 +171,8 @@ class CommandLimiter:
         """The control law's call: ``solve`` with the commands' infinity norms taken from the
         reference over the horizon ((N, 3) or (3,): P rad/s, alpha rad, beta rad), computed only
         when the LP is needed. rates_rad_s: (N, 3) or (3N,) predicted rates."""
-        worst = float(np.abs(rates_rad_s).max()) - self.settings.rate_limit_rad_s  # NaN: not <= 0
-        # a finite sum of the sums means every entry is finite; else look entry by entry (an overflowing
-        # sum of finite entries is finite data)
-        finite = math.isfinite(float(rate_sensitivity.sum()) + float(reference_horizon.sum())) or (
-            bool(np.isfinite(rate_sensitivity).all()) and bool(np.isfinite(reference_horizon).all()))
+        peak, finite = lp_kernels.max_abs_and_finite(rates_rad_s, rate_sensitivity, reference_horizon)
+        worst = peak - self.settings.rate_limit_rad_s  # NaN: not <= 0
         if worst <= 0.0 and finite:
             return LimiterResult(NO_RELAXATION, "inactive", worst, 0.0)
         if not (finite and math.isfinite(worst)):
@@ -221,10 +219,10 @@ class CommandLimiter:
                                        (sens, rates0, weights, bounds, eps_max), (self.eps,), t_s)
             if verdict != "optimal":
                 # the refinement missed the least-violation set by solver tolerance: keep its point
-                achieved = float(np.abs(rates0 + sens @ eps_lv).max()) - limit
+                achieved = lp_kernels.max_abs_affine(rates0, sens, eps_lv) - limit
                 return LimiterResult(eps_lv, status, achieved, 1e3 * (time.perf_counter() - start))
         if verdict != "optimal":
             raise LimiterError(f"LP ended {verdict} at t={t_s:.3f} s")
         eps = found[0]
-        achieved = float(np.abs(rates0 + sens @ eps).max()) - limit
+        achieved = lp_kernels.max_abs_affine(rates0, sens, eps) - limit
         return LimiterResult(eps, status, achieved, 1e3 * (time.perf_counter() - start))

@@ -28,6 +28,8 @@ import cvxpy as cp
 import daqp
 import numpy as np
 
+from controller import lp_kernels
+
 DAQP_OPTIMAL, DAQP_INFEASIBLE = 1, -1
 FEASIBILITY_TOL = 1e-6  # (DAQP primal_tol) accept DAQP's point only if no canonical row is violated by more than this
 _INF = 1e30  # DAQP's "no bound"
@@ -127,7 +129,8 @@ class CanonicalLP:
             if value.shape != shape:
                 raise ValueError(f"parameter value of shape {value.shape}, expected {shape}")
             theta[sl] = value.ravel()
-        flat = np.bincount(self._target, weights=self._coef * theta[self._source], minlength=self._size)
+        flat = np.empty(self._size)
+        lp_kernels.scatter(theta, self._source, self._coef, self._target, flat)
         m, n = self.m, self.n
         return flat[m * n + m:], flat[:m * n].reshape(m, n), flat[m * n:m * n + m]
 
@@ -165,12 +168,13 @@ class CanonicalLP:
             return "infeasible", None, flag, iterations
         if flag != DAQP_OPTIMAL:
             return f"no verdict: DAQP exit flag {flag}", None, flag, iterations
-        excess = float((g @ x - h).max()) if self.m else 0.0  # NaN in x makes it NaN: refused below
-        if not math.isfinite(float(x.sum())):  # (a sum overflowing only sends the step to the fallback)
-            return "no verdict: DAQP point not finite", None, flag, iterations
+        if self.m:
+            excess = lp_kernels.max_excess(g, x, h)  # NaN when x (or a row's value) is not finite
+        else:
+            excess = 0.0 if math.isfinite(float(x.sum())) else math.nan
         if not excess <= FEASIBILITY_TOL:
             scale = float(np.abs(h).max()) if self.m else 1.0
-            if not excess <= FEASIBILITY_TOL * max(1.0, scale):
+            if not excess <= FEASIBILITY_TOL * max(1.0, scale):  # (NaN: refused)
                 return f"no verdict: DAQP point violates a row by {excess:.3g}", None, flag, iterations
         return "optimal", x, flag, iterations
 

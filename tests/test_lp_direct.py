@@ -286,3 +286,33 @@ def test_presolve_infeasible_and_refused_points(monkeypatch):
     again = lp.solve((np.array([-1.5, 1.5]),))
     assert again.verdict == "optimal" and again.values[e].sum() == pytest.approx(-1.5, abs=1e-9)
     assert lp.presolve_misses == 1 and len(calls) == 2 and calls[1][0] == lp.m
+
+
+def test_kernels_equal_the_numpy_expressions_they_replace():
+    from controller import lp_kernels as k
+    rng = np.random.default_rng(8)
+    lim = CommandLimiter(LimiterSettings(), 20)
+    for d in (lim.main_direct, lim.lv_direct):
+        theta = rng.normal(size=d._theta.size)
+        out = np.empty(d._size)
+        k.scatter(theta, d._source, d._coef, d._target, out)
+        assert np.array_equal(out, np.bincount(d._target, weights=d._coef * theta[d._source], minlength=d._size))
+    g, x, h = rng.normal(size=(129, 6)), rng.normal(size=6), rng.normal(size=129)
+    assert k.max_excess(g, x, h) == pytest.approx(float(np.max(g @ x - h)), abs=1e-14)
+    for bad in (np.nan, np.inf, -np.inf):
+        xb = x.copy()
+        xb[2] = bad
+        assert np.isnan(k.max_excess(g, xb, h))
+    r, v, e = rng.normal(size=60), rng.normal(size=(60, 3)), rng.normal(size=3)
+    assert k.max_abs_affine(r, v, e) == pytest.approx(float(np.max(np.abs(r + v @ e))), abs=1e-14)
+    r[7] = np.nan
+    assert np.isnan(k.max_abs_affine(r, v, e))
+    rates, ref = rng.normal(size=(20, 3)), rng.normal(size=(20, 3))
+    peak, finite = k.max_abs_and_finite(rates, v, ref)
+    assert peak == float(np.max(np.abs(rates))) and finite
+    assert k.max_abs_and_finite(rates, v, ref[0])[1]  # a (3,) reference (no preview)
+    for which in range(3):
+        arrays = [rates.copy(), v.copy(), ref.copy()]
+        arrays[which][4, 1] = np.nan
+        peak, finite = k.max_abs_and_finite(*arrays)
+        assert (np.isnan(peak) if which == 0 else not finite)

@@ -1,0 +1,73 @@
+"""Compiled (numba) pieces of the LP limiter's per-step path: each replaces a chain of numpy calls
+that costs ~1-2 us per call inside the closed loop (controller.lp_canonical, controller.limiter).
+Tested equal to the numpy expressions they replace (tests/test_lp_direct.py)."""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+
+@njit(cache=True)
+def scatter(theta, source, coef, target, out):
+    """out = bincount(target, weights=coef * theta[source], minlength=out.size): the canonical
+    data, affine in the parameters theta (controller.lp_canonical)."""
+    out[:] = 0.0
+    for k in range(target.size):
+        out[target[k]] += coef[k] * theta[source[k]]
+
+
+@njit(cache=True)
+def max_excess(g, x, h):
+    """max_i (g x - h)_i, NaN if any row or x is not finite-valued (NaN or inf in the product)."""
+    m, n = g.shape
+    worst = -np.inf
+    for i in range(m):
+        acc = -h[i]
+        for j in range(n):
+            acc += g[i, j] * x[j]
+        if acc != acc or acc == np.inf or acc == -np.inf:
+            return np.nan
+        if acc > worst:
+            worst = acc
+    return worst
+
+
+@njit(cache=True)
+def max_abs_affine(r, v, e):
+    """max_k |r_k + (v e)_k| (rad/s): the predicted rates' worst magnitude after a relaxation e;
+    NaN if any is NaN."""
+    worst = 0.0
+    for k in range(r.size):
+        acc = r[k]
+        for j in range(e.size):
+            acc += v[k, j] * e[j]
+        if acc != acc:
+            return np.nan
+        if abs(acc) > worst:
+            worst = abs(acc)
+    return worst
+
+
+@njit(cache=True)
+def max_abs_and_finite(rates, sens, ref):
+    """(max |rates| (NaN if one is NaN), every entry of sens and ref finite): the limiter's
+    inactive test on the LQ's predicted rates, sensitivity and the reference over the horizon."""
+    worst = 0.0
+    for v in rates.flat:
+        if v != v:
+            worst = np.nan
+            break
+        if abs(v) > worst:
+            worst = abs(v)
+    finite = True
+    for v in sens.flat:
+        if not np.isfinite(v):
+            finite = False
+            break
+    if finite:
+        for v in ref.flat:
+            if not np.isfinite(v):
+                finite = False
+                break
+    return worst, finite
