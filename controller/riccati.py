@@ -135,6 +135,42 @@ def interruptible(kernel):
 
 
 @njit(cache=True)
+def _lu_solve(a, b):
+    """a^-1 b by Gaussian elimination with partial pivoting (a, b overwritten; small dense a)."""
+    n = a.shape[0]
+    m = b.shape[1]
+    for k in range(n):
+        piv = k
+        big = abs(a[k, k])
+        for i in range(k + 1, n):
+            if abs(a[i, k]) > big:
+                piv, big = i, abs(a[i, k])
+        if big == 0.0:
+            raise np.linalg.LinAlgError("singular matrix in the Pade solve of expm")
+        if piv != k:
+            for j in range(n):
+                a[k, j], a[piv, j] = a[piv, j], a[k, j]
+            for j in range(m):
+                b[k, j], b[piv, j] = b[piv, j], b[k, j]
+        inv = 1.0 / a[k, k]
+        for i in range(k + 1, n):
+            f = a[i, k] * inv
+            if f != 0.0:
+                for j in range(k + 1, n):
+                    a[i, j] -= f * a[k, j]
+                for j in range(m):
+                    b[i, j] -= f * b[k, j]
+    for k in range(n - 1, -1, -1):
+        inv = 1.0 / a[k, k]
+        for j in range(m):
+            acc = b[k, j]
+            for i in range(k + 1, n):
+                acc -= a[k, i] * b[i, j]
+            b[k, j] = acc * inv
+    return b
+
+
+@njit(cache=True)
 def expm(a: np.ndarray) -> np.ndarray:
     """e^a for a small dense square a (the 12x12 augmented ZOH matrix): the diagonal Pade approximant
     of the lowest degree 3, 5, 7, 9 whose threshold covers ||a||_1, else degree 13 with scaling and
@@ -155,11 +191,16 @@ def expm(a: np.ndarray) -> np.ndarray:
         s = int(np.ceil(np.log2(norm1 / _THETA[4])))
     x = np.ascontiguousarray(a) / (2.0 ** s)
     b = _PADE[row]
-    ident = np.eye(n)
     x2 = np.empty((n, n))
     _mm(x, x, x2, 1.0, 0.0)
-    u_in = b[1] * ident + b[3] * x2  # U = x u_in (odd terms), V (even terms)
-    v = b[0] * ident + b[2] * x2
+    u_in = np.empty((n, n))  # U = x u_in (the odd terms), V (the even terms)
+    v = np.empty((n, n))
+    for i in range(n):
+        for j in range(n):
+            u_in[i, j] = b[3] * x2[i, j]
+            v[i, j] = b[2] * x2[i, j]
+        u_in[i, i] += b[1]
+        v[i, i] += b[0]
     if row == 4:  # degree 13: U = x [x6 (b13 x6 + b11 x4 + b9 x2) + b7 x6 + b5 x4 + b3 x2 + b1 I]
         x4 = np.empty((n, n))
         x6 = np.empty((n, n))
@@ -171,15 +212,17 @@ def expm(a: np.ndarray) -> np.ndarray:
         v += b[6] * x6 + b[4] * x4
     else:
         xp = x2.copy()
+        nxt = np.empty((n, n))
         for j in range(4, 2 * row + 4, 2):  # even powers x^4 .. x^(deg - 1), deg = 2 row + 3
-            nxt = np.empty((n, n))
             _mm(xp, x2, nxt, 1.0, 0.0)
-            xp = nxt
-            u_in += b[j + 1] * xp
-            v += b[j] * xp
+            xp[:] = nxt
+            for p in range(n):
+                for q in range(n):
+                    u_in[p, q] += b[j + 1] * xp[p, q]
+                    v[p, q] += b[j] * xp[p, q]
     u = np.empty((n, n))
     _mm(x, u_in, u, 1.0, 0.0)
-    r = np.linalg.solve(v - u, v + u)
+    r = _lu_solve(v - u, v + u)
     tmp = np.empty((n, n))
     for _ in range(s):
         _mm(r, r, tmp, 1.0, 0.0)
