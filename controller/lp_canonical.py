@@ -6,9 +6,11 @@ parameters (its own tensor ``T``, kept in ``param_prob``):
     vec([A | b]) = T_A theta,   [c; d] = T_q theta,   theta = (parameters flattened, 1)
     canonical LP:  minimize c' x  subject to  A x + b in K,  K = zero cone x nonnegative orthant
 
-so a step costs one sparse product for the data and one DAQP solve (dual active set, its
-proximal-point mode for an LP), instead of CVXPY's per-solve preparation and unpacking
-(~70 % of a 1.4-ms ``problem.solve()`` here). The problem itself stays posed in CVXPY: the
+so a step costs one scatter for the data (compiled: controller.lp_kernels) and one DAQP solve
+(dual active set, its proximal-point mode for an LP), instead of CVXPY's per-solve preparation
+and unpacking (~70 % of a 1.4-ms ``problem.solve()`` here). DAQP gets the rows two-sided,
+bl <= A x <= bu: a row that is another's exact negative is folded into it (the limiter's
+|rates0 + V eps| <= L: 129 rows -> 69), which is the same LP in fewer rows. The problem itself stays posed in CVXPY: the
 same ``problem.solve()`` is the reference (tests/test_lp_direct.py) and the fallback when
 DAQP gives no verdict. Variable values are read at their canonical columns.
 
@@ -120,15 +122,94 @@ class CanonicalLP:
             self._single_rows = np.flatnonzero(count == 1)
             self._single_cols = self._pattern[self._single_rows].argmax(axis=1)
             self._multi = count > 1
+        else:
+            self._two_sided_map()
 
-    def data(self, values: Sequence[np.ndarray]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(c (n,), G (m, n), h (m,)) of the canonical LP min c'x s.t. G x <= h (first n_eq rows ==).
-        values: ndarrays, one per parameter in the constructor's order, of the parameters' shapes."""
+    def _two_sided_map(self) -> None:
+        """The canonical rows as DAQP's two-sided rows, bl <= A x <= bu: an inequality row whose G
+        part is exactly the negative of another's (|rates0 + V eps| <= L gives 60 such pairs) is
+        folded into it (bl = -h of the mirror), the others get bl = -inf; equality rows bl = bu = h.
+        Same LP, half the rows for DAQP. The data map is re-targeted once: one scatter per step."""
+        m, n = self.m, self.n
+        rows = {}
+        for k in np.flatnonzero(self._target < m * n):
+            row, col = divmod(int(self._target[k]), n)
+            rows.setdefault(row, []).append((col, int(self._source[k]), float(self._coef[k])))
+        key = {i: tuple(sorted(e)) for i, e in rows.items()}
+        waiting, partner = {}, {}
+        for i in range(self.n_eq, m):
+            if i not in key:
+                continue
+            mirror = tuple(sorted((col, src, -coef) for col, src, coef in key[i]))
+            j = waiting.get(mirror)
+            if j is not None and waiting[mirror] is not None:
+                partner[j] = i
+                del waiting[mirror]
+            else:
+                waiting.setdefault(key[i], i)
+        second = set(partner.values())
+        kept = [i for i in range(m) if i not in second]
+        where = {i: r for r, i in enumerate(kept)}
+        where.update({j: where[i] for i, j in partner.items()})
+        m2 = self.m2 = len(kept)
+        target, source, coef = [], [], []
+        for k in range(self._target.size):
+            t, src, cf = int(self._target[k]), int(self._source[k]), float(self._coef[k])
+            if t < m * n:  # G entry
+                row, col = divmod(t, n)
+                if row in second:
+                    continue
+                target.append(where[row] * n + col)
+            elif t < m * n + m:  # h entry: bu of a kept row, -bl of a mirror, both for an equality
+                row = t - m * n
+                if row in second:
+                    target.append(m2 * n + m2 + where[row])
+                    cf = -cf
+                else:
+                    target.append(m2 * n + where[row])
+                    if row < self.n_eq:
+                        target.append(m2 * n + m2 + where[row])
+                        source.append(src)
+                        coef.append(cf)
+            else:  # c entry
+                target.append(m2 * n + 2 * m2 + (t - m * n - m))
+            source.append(src)
+            coef.append(cf)
+        const = self._theta.size - 1
+        for i in kept[self.n_eq:]:
+            if i not in partner:  # one-sided: bl = -inf
+                target.append(m2 * n + m2 + where[i])
+                source.append(const)
+                coef.append(-_INF)
+        self._target2 = np.asarray(target, dtype=np.intp)
+        self._source2 = np.asarray(source, dtype=np.intp)
+        self._coef2 = np.asarray(coef, dtype=float)
+        self._size2 = m2 * n + 2 * m2 + n
+        self._sense2 = np.zeros(m2, dtype=np.int32)
+        self._sense2[:self.n_eq] = 5
+
+    def data_two_sided(self, values: Sequence[np.ndarray]) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """(c (n,), A (m2, n), bu (m2,), bl (m2,)): the canonical LP as min c'x s.t. bl <= A x <= bu
+        (``_two_sided_map``; not for presolve=True)."""
+        self._fill_theta(values)
+        flat = np.empty(self._size2)
+        lp_kernels.scatter(self._theta, self._source2, self._coef2, self._target2, flat)
+        m2, n = self.m2, self.n
+        return flat[m2 * n + 2 * m2:], flat[:m2 * n].reshape(m2, n), flat[m2 * n:m2 * n + m2], \
+            flat[m2 * n + m2:m2 * n + 2 * m2]
+
+    def _fill_theta(self, values: Sequence[np.ndarray]) -> np.ndarray:
         theta = self._theta
         for (sl, shape), value in zip(self._slots, values):
             if value.shape != shape:
                 raise ValueError(f"parameter value of shape {value.shape}, expected {shape}")
             theta[sl] = value.ravel()
+        return theta
+
+    def data(self, values: Sequence[np.ndarray]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(c (n,), G (m, n), h (m,)) of the canonical LP min c'x s.t. G x <= h (first n_eq rows ==).
+        values: ndarrays, one per parameter in the constructor's order, of the parameters' shapes."""
+        theta = self._fill_theta(values)
         flat = np.empty(self._size)
         lp_kernels.scatter(theta, self._source, self._coef, self._target, flat)
         m, n = self.m, self.n
@@ -150,16 +231,24 @@ class CanonicalLP:
 
     def solve_point(self, values: Sequence[np.ndarray]) -> tuple[str, np.ndarray | None, int, int]:
         """(verdict as in DirectSolution, canonical x when optimal, DAQP's exit flag, iterations)."""
+        if not self.presolve:
+            c, a, bu, bl = self.data_two_sided(values)
+            x, _, flag, info = daqp.solve(None, c, a, bu, bl, self._sense2, **DAQP_SETTINGS)
+            if flag == DAQP_OPTIMAL:
+                excess = lp_kernels.max_excess_two_sided(a, x, bu, bl) if self.m2 else (
+                    0.0 if math.isfinite(float(x.sum())) else math.nan)
+                if not excess <= FEASIBILITY_TOL:
+                    finite_bl = bl[bl > -_INF]
+                    scale = max(float(np.abs(bu).max(initial=0.0)), float(np.abs(finite_bl).max(initial=0.0)))
+                    if not excess <= FEASIBILITY_TOL * max(1.0, scale):  # (NaN: refused)
+                        return f"no verdict: DAQP point violates a row by {excess:.3g}", None, flag, info["iterations"]
+                return "optimal", x, flag, info["iterations"]
+            return self._verdict(x, flag, info["iterations"], None, None)
         c, g, h = self.data(values)
-        if self.presolve:
-            found = self._solve_presolved(c, g, h)
-            if found is not None:
-                return found
-        blower = self._blower
-        if self.n_eq:
-            blower = blower.copy()
-            blower[:self.n_eq] = h[:self.n_eq]
-        x, _, flag, info = daqp.solve(None, c, g, h, blower, self._sense, **DAQP_SETTINGS)
+        found = self._solve_presolved(c, g, h)
+        if found is not None:
+            return found
+        x, _, flag, info = daqp.solve(None, c, g, h, self._blower, self._sense, **DAQP_SETTINGS)
         return self._verdict(x, flag, info["iterations"], g, h)
 
     def _verdict(self, x, flag: int, iterations: int, g, h) -> tuple[str, np.ndarray | None, int, int]:

@@ -34,6 +34,25 @@ def max_excess(g, x, h):
 
 
 @njit(cache=True)
+def max_excess_two_sided(a, x, bu, bl):
+    """max_i max((a x)_i - bu_i, bl_i - (a x)_i): the worst violation of bl <= a x <= bu, NaN if a
+    row's value is not finite (NaN or inf in x)."""
+    m, n = a.shape
+    worst = -np.inf
+    for i in range(m):
+        acc = 0.0
+        for j in range(n):
+            acc += a[i, j] * x[j]
+        if acc != acc or acc == np.inf or acc == -np.inf:
+            return np.nan
+        if acc - bu[i] > worst:
+            worst = acc - bu[i]
+        if bl[i] - acc > worst:
+            worst = bl[i] - acc
+    return worst
+
+
+@njit(cache=True)
 def max_abs_affine(r, v, e):
     """max_k |r_k + (v e)_k| (rad/s): the predicted rates' worst magnitude after a relaxation e;
     NaN if any is NaN."""

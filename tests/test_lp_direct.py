@@ -186,6 +186,46 @@ def test_daqp_leaves_the_shared_bounds_and_senses_unchanged(recorded_steps):
         lim.solve(rates0, sens, cmd, t_s)
     for d, (blower, sense) in zip((lim.main_direct, lim.lv_direct), kept):
         assert np.array_equal(d._blower, blower) and np.array_equal(d._sense, sense)
+    assert not lim.main_direct._sense2.any()  # the two-sided rows' senses: all inequalities, still
+
+
+def _expand(c, a, bu, bl):
+    """bl <= A x <= bu back to G x <= h (finite sides only), rows in a canonical order."""
+    finite = bl > -1e29
+    return c, np.vstack([a, -a[finite]]), np.concatenate([bu, -bl[finite]])
+
+
+def test_two_sided_data_is_the_canonical_lp_at_random_parameters():
+    """The main LP handed to DAQP as bl <= A x <= bu: its 60 mirrored pairs of rate rows folded
+    (69 rows instead of 129); expanded back, the same rows as CVXPY's canonical data."""
+    lim = CommandLimiter(LimiterSettings(), 20)
+    d = lim.main_direct
+    assert (d.m, d.m2) == (129, 69)
+    rng = np.random.default_rng(6)
+    for _ in range(3):
+        values = [rng.uniform(-2.0, 2.0, p.shape) for p in lim.main_parameters]
+        values[2], values[3], values[4] = np.abs(values[2]), np.abs(values[3]), np.abs(values[4])
+        c, g, h = d.data(values)
+        c2, g2, h2 = _expand(*d.data_two_sided(values))
+        assert np.array_equal(c, c2)
+        rows = {tuple(r) + (b,) for r, b in zip(g, h)}
+        assert rows == {tuple(r) + (b,) for r, b in zip(g2, h2)} and g2.shape == g.shape
+
+
+def test_two_sided_path_with_equalities_and_unpaired_rows_equals_highs():
+    e = cp.Variable(3)
+    a, b = cp.Parameter((4, 3)), cp.Parameter(4)
+    problem = cp.Problem(cp.Minimize(cp.sum(e)), [a @ e <= b, a @ e >= -b, e[0] + e[1] == 0.3, e >= -2.0,
+                                                  e[2] <= 1.5])
+    rng = np.random.default_rng(9)
+    lp = CanonicalLP(problem, (a, b), (e,))
+    assert lp.n_eq == 1 and lp.m2 == lp.m - 5  # 4 pairs a e <= +-b, and e[2] <= 1.5 with -e[2] <= 2
+    for _ in range(5):
+        values = (rng.normal(size=(4, 3)), rng.uniform(0.5, 2.0, 4))
+        _set((a, b), values)
+        problem.solve(solver="HIGHS", output_flag=False)
+        sol = lp.solve(values)
+        assert sol.verdict == "optimal" and np.max(np.abs(sol.values[e] - e.value)) < 1e-9
 
 
 def test_presolved_least_violation_equals_problem_solve_on_recorded_steps(recorded_steps):
@@ -299,10 +339,13 @@ def test_kernels_equal_the_numpy_expressions_they_replace():
         assert np.array_equal(out, np.bincount(d._target, weights=d._coef * theta[d._source], minlength=d._size))
     g, x, h = rng.normal(size=(129, 6)), rng.normal(size=6), rng.normal(size=129)
     assert k.max_excess(g, x, h) == pytest.approx(float(np.max(g @ x - h)), abs=1e-14)
+    bl = h - 3.0
+    assert k.max_excess_two_sided(g, x, h, bl) == pytest.approx(
+        float(max(np.max(g @ x - h), np.max(bl - g @ x))), abs=1e-14)
     for bad in (np.nan, np.inf, -np.inf):
         xb = x.copy()
         xb[2] = bad
-        assert np.isnan(k.max_excess(g, xb, h))
+        assert np.isnan(k.max_excess(g, xb, h)) and np.isnan(k.max_excess_two_sided(g, xb, h, bl))
     r, v, e = rng.normal(size=60), rng.normal(size=(60, 3)), rng.normal(size=3)
     assert k.max_abs_affine(r, v, e) == pytest.approx(float(np.max(np.abs(r + v @ e))), abs=1e-14)
     r[7] = np.nan
