@@ -102,6 +102,7 @@ class CommandLimiter:
         self._limit_bounds = np.full(rows, settings.rate_limit_rad_s)  # the main LP's bounds, shared: read-only
         self._limit_bounds.setflags(write=False)
         self._warm_up(rows)
+        lp_kernels.warm_up()
         self.main_direct = CanonicalLP(self.problem, self.main_parameters, (self.eps,)) if settings.direct else None
         self.lv_direct = CanonicalLP(self.least_violation, self.lv_parameters, (self.slack, self.eps_lv),
                                      presolve=True) if settings.direct else None

@@ -90,3 +90,17 @@ def max_abs_and_finite(rates, sens, ref):
                 finite = False
                 break
     return worst, finite
+
+
+def warm_up() -> None:
+    """Compile (or load from numba's cache) every kernel for the layouts the limiter passes
+    (C-contiguous float64, intp indices; a (3,) reference without preview), so that no control
+    step pays it. Called when a limiter is built and by harness.execute before forking runs."""
+    v, r, e = np.zeros((2, 3)), np.zeros(2), np.zeros(3)
+    idx = np.zeros(1, dtype=np.intp)
+    scatter(r, idx, np.zeros(1), idx, np.zeros(2))
+    max_excess(v, e, r)
+    max_excess_two_sided(v, e, r, r)
+    max_abs_affine(r, v, e)
+    max_abs_and_finite(v, v, v)
+    max_abs_and_finite(v, v, e)

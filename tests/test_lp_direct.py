@@ -3,6 +3,10 @@
 violation) and DAQP giving no verdict (fallback to problem.solve())."""
 
 import dataclasses
+import json
+import pathlib
+import subprocess
+import sys
 
 import cvxpy as cp
 import numpy as np
@@ -359,3 +363,32 @@ def test_kernels_equal_the_numpy_expressions_they_replace():
         arrays[which][4, 1] = np.nan
         peak, finite = k.max_abs_and_finite(*arrays)
         assert (np.isnan(peak) if which == 0 else not finite)
+
+
+def test_kernels_are_compiled_when_the_limiter_is_built():
+    """No control step compiles: in a fresh process, building the limiter compiles (or loads) every
+    kernel, and LP steps (optimal, least violation, inactive, no preview) add no specialization."""
+    code = """
+import numpy as np
+from controller import lp_kernels as k
+from controller.limiter import CommandLimiter
+from controller.settings import LimiterSettings
+names = ("scatter", "max_excess", "max_excess_two_sided", "max_abs_affine", "max_abs_and_finite")
+lim = CommandLimiter(LimiterSettings(), 20)
+built = [len(getattr(k, n).signatures) for n in names]
+rng = np.random.default_rng(5)
+v = rng.normal(size=(60, 3))
+rates = rng.uniform(-0.6, 0.6, 60) - v @ np.array([0.4, -0.01, 0.02])
+statuses = {lim.limit(rates.reshape(20, 3), v, np.tile([-1.8, 0.0, 0.003], (20, 1)), 0.5).status,
+            lim.limit(0.1 * rates.reshape(20, 3), v, np.array([-1.8, 0.0, 0.003]), 0.6).status}
+w = np.zeros((60, 3)); w[:, 0] = 1.0
+r = np.zeros(60); r[0], r[1] = 1.5, -1.5
+statuses.add(lim.limit(r.reshape(20, 3), w, np.tile([-2.0, 0.0, 0.0], (20, 1)), 0.7).status)
+import json
+print(json.dumps([sorted(statuses), built, [len(getattr(k, n).signatures) for n in names]]))
+"""
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,
+                         cwd=str(pathlib.Path(__file__).resolve().parents[1])).stdout
+    statuses, built, after = json.loads(out)
+    assert statuses == ["inactive", "least_violation", "optimal"]
+    assert all(n >= 1 for n in built) and after == built
