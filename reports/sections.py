@@ -19,7 +19,9 @@ Each run is a dict (reports.build.load_run plus the case keys): "path", "info" (
 (make_series, overlay, png_b64) and document.Figure. The builders' sections go after the
 scenario sections and before provenance, sorted by (order, module, function name); every module
 in the reports package is imported to find them. A builder that raises is reported in the
-document as a section saying so (the rest of the report is still built).
+document as a section saying so (the rest of the report is still built). The builders run in one
+of the report's figure processes (reports.pool), all in one, in order: what they return is the
+section; a change they make to the runs does not reach the rest of the report.
 """
 
 from __future__ import annotations
