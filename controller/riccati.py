@@ -171,6 +171,15 @@ def _lu_solve(a, b):
 
 
 @njit(cache=True)
+def _axpy(out, alpha, x):
+    """out += alpha x (square matrices; a loop, which numba compiles much faster than array expressions)."""
+    n, m = out.shape
+    for i in range(n):
+        for j in range(m):
+            out[i, j] += alpha * x[i, j]
+
+
+@njit(cache=True)
 def expm(a: np.ndarray) -> np.ndarray:
     """e^a for a small dense square a (the 12x12 augmented ZOH matrix): the diagonal Pade approximant
     of the lowest degree 3, 5, 7, 9 whose threshold covers ||a||_1, else degree 13 with scaling and
@@ -189,40 +198,55 @@ def expm(a: np.ndarray) -> np.ndarray:
             break
     if row == 4 and norm1 > _THETA[4]:
         s = int(np.ceil(np.log2(norm1 / _THETA[4])))
-    x = np.ascontiguousarray(a) / (2.0 ** s)
+    scale = 1.0 / (2.0 ** s)
+    x = np.empty((n, n))
+    for i in range(n):
+        for j in range(n):
+            x[i, j] = a[i, j] * scale
     b = _PADE[row]
     x2 = np.empty((n, n))
     _mm(x, x, x2, 1.0, 0.0)
-    u_in = np.empty((n, n))  # U = x u_in (the odd terms), V (the even terms)
-    v = np.empty((n, n))
+    u_in = np.zeros((n, n))  # U = x u_in (the odd terms), V (the even terms)
+    v = np.zeros((n, n))
     for i in range(n):
-        for j in range(n):
-            u_in[i, j] = b[3] * x2[i, j]
-            v[i, j] = b[2] * x2[i, j]
-        u_in[i, i] += b[1]
-        v[i, i] += b[0]
+        u_in[i, i] = b[1]
+        v[i, i] = b[0]
+    _axpy(u_in, b[3], x2)
+    _axpy(v, b[2], x2)
     if row == 4:  # degree 13: U = x [x6 (b13 x6 + b11 x4 + b9 x2) + b7 x6 + b5 x4 + b3 x2 + b1 I]
         x4 = np.empty((n, n))
         x6 = np.empty((n, n))
         _mm(x2, x2, x4, 1.0, 0.0)
         _mm(x4, x2, x6, 1.0, 0.0)
-        _mm(x6, b[13] * x6 + b[11] * x4 + b[9] * x2, u_in, 1.0, 1.0)
-        u_in += b[7] * x6 + b[5] * x4
-        _mm(x6, b[12] * x6 + b[10] * x4 + b[8] * x2, v, 1.0, 1.0)
-        v += b[6] * x6 + b[4] * x4
+        inner = np.zeros((n, n))
+        _axpy(inner, b[13], x6)
+        _axpy(inner, b[11], x4)
+        _axpy(inner, b[9], x2)
+        _mm(x6, inner, u_in, 1.0, 1.0)
+        _axpy(u_in, b[7], x6)
+        _axpy(u_in, b[5], x4)
+        inner[:] = 0.0
+        _axpy(inner, b[12], x6)
+        _axpy(inner, b[10], x4)
+        _axpy(inner, b[8], x2)
+        _mm(x6, inner, v, 1.0, 1.0)
+        _axpy(v, b[6], x6)
+        _axpy(v, b[4], x4)
     else:
         xp = x2.copy()
         nxt = np.empty((n, n))
         for j in range(4, 2 * row + 4, 2):  # even powers x^4 .. x^(deg - 1), deg = 2 row + 3
             _mm(xp, x2, nxt, 1.0, 0.0)
             xp[:] = nxt
-            for p in range(n):
-                for q in range(n):
-                    u_in[p, q] += b[j + 1] * xp[p, q]
-                    v[p, q] += b[j] * xp[p, q]
+            _axpy(u_in, b[j + 1], xp)
+            _axpy(v, b[j], xp)
     u = np.empty((n, n))
     _mm(x, u_in, u, 1.0, 0.0)
-    r = _lu_solve(v - u, v + u)
+    lhs = v.copy()
+    _axpy(lhs, -1.0, u)
+    r = v.copy()
+    _axpy(r, 1.0, u)
+    r = _lu_solve(lhs, r)
     tmp = np.empty((n, n))
     for _ in range(s):
         _mm(r, r, tmp, 1.0, 0.0)
