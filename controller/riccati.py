@@ -29,6 +29,8 @@ from math import factorial
 import numpy as np
 from numba import njit
 
+from controller.compiled import interruptible
+
 N_FAST, N_ACT, N_XI, N_Z = 5, 3, 8, 3
 N_X = N_XI + N_Z
 N_RES = 14
@@ -111,27 +113,6 @@ _THETA = np.array([1.495585217958292e-2, 2.539398330063230e-1, 9.504178996162932
 _PADE = np.zeros((5, 14))
 for _row, _m in enumerate((3, 5, 7, 9, 13)):
     _PADE[_row, :_m + 1] = _pade_coefficients(_m)
-
-
-def interruptible(kernel):
-    """``kernel`` (a numba dispatcher) called so that a signal handler's exception stays itself: a
-    KeyboardInterrupt raised by a handler while the dispatcher boxes its result comes out of numba as
-    "SystemError: ... returned a result with an exception set" (seen: SIGINT mid-run recorded as a
-    crash); it is re-raised as the KeyboardInterrupt it was."""
-    def call(*args):
-        try:
-            return kernel(*args)
-        except SystemError as exc:
-            cause, seen = exc, 0
-            while isinstance(cause, SystemError) and seen < 8:  # numba may nest them
-                cause, seen = cause.__cause__ or cause.__context__, seen + 1
-            if isinstance(cause, KeyboardInterrupt):
-                raise cause from None
-            raise
-    call.__doc__ = kernel.__doc__
-    call.__name__ = kernel.__name__
-    call.kernel = kernel
-    return call
 
 
 @njit(cache=True)
