@@ -13,6 +13,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+
 from controller.linearization import Linearization
 from controller.riccati import expm_checked as expm
 

@@ -14,9 +14,12 @@ reference (held constant, or the prefilters' preview for a held pilot input), mi
 
 subject to xi_{k+1} = Ad xi_k + Bd u_k + cd. The paper's Z recursion has no dt; we
 integrate in time so that every term is in rad^2 with the paper's weight units
-(Q_IP = 1000, Q_I_alpha = 1000/s^2 ...). The problem is condensed into U = (u_0..u_{N-1})
-(3N unknowns): the outputs are affine in U through block lower-Toeplitz prediction matrices,
-and the normal equations H U = b are solved by Cholesky (LAPACK dpotrf/dpotrs).
+(Q_IP = 1000, Q_I_alpha = 1000/s^2 ...). Each step it is solved by the
+backward Riccati recursion of controller.riccati (compiled; O(N n^3)). The reference it is tested
+against (``solve_dense``): the problem condensed into U = (u_0..u_{N-1}) (3N unknowns), the outputs
+affine in U through block lower-Toeplitz prediction matrices, the normal equations H U = b solved
+by Cholesky (LAPACK dpotrf/dpotrs). ``solve`` itself is checked against an independent CVXPY QP
+(tests/test_controller.py).
 The optimum is affine in the reference: U* = U*(r) + dU/dr (r' - r); the LP limiter
 uses that sensitivity. The law U_k = F X_k + G R_k + h is the first move.
 """
@@ -30,8 +33,8 @@ from scipy.linalg.lapack import dpotrf, dpotrs
 
 from controller.design_model import N_ACT, N_FAST, N_XI, DiscreteModel
 from controller.linearization import Linearization
-from controller.settings import ControllerSettings
 from controller.riccati import horizon, warm_up
+from controller.settings import ControllerSettings
 from controller.terminal import dare_doubling, equilibrium, infinite_horizon_problem
 
 TRACKED_ROWS = (0, 3, 4)  # P, alpha, beta in xi
@@ -108,8 +111,8 @@ class HorizonLQ:
         self.stage_w = {rs: np.concatenate([base, self.wa2[rs][:5]]) for rs in (True, False)}  # controller.terminal order
         self.tau = np.asarray(settings.actuator_tau_s, dtype=float)
         self._no_terminal = (np.zeros((N_XI + 3, N_XI + 3)), np.zeros((N_XI + 3, 4)))
-        self._terminal_cache: tuple | None = None
-        warm_up()  # compile or load the kernels now, not in the first control step  # (model, roll_stick, P): analysis re-solves one model
+        self._terminal_cache: tuple | None = None  # (model, roll_stick, P): analysis re-solves one model
+        warm_up()  # compile or load the kernels now, not in the first control step
 
     def _toeplitz(self, blocks: np.ndarray) -> np.ndarray:
         """(n, r, 3) impulse-response blocks -> (n r, 3 n) block lower-Toeplitz matrix."""
