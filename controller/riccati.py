@@ -105,14 +105,12 @@ def _pade_coefficients(m: int) -> np.ndarray:
                      for j in range(m + 1)])
 
 
-# Degrees 3, 5, 7, 9, 13 and their 1-norm thresholds theta_m, Higham (2005), "The scaling and
-# squaring method for the matrix exponential revisited", SIAM J. Matrix Anal. Appl. 26(4), Table 2.3
-# (the choice scipy.linalg.expm makes).
-_THETA = np.array([1.495585217958292e-2, 2.539398330063230e-1, 9.504178996162932e-1, 2.097847961257068e0,
-                   5.371920351148152e0])
-_PADE = np.zeros((5, 14))
-for _row, _m in enumerate((3, 5, 7, 9, 13)):
-    _PADE[_row, :_m + 1] = _pade_coefficients(_m)
+# The degree-7 diagonal Pade approximant and its 1-norm threshold theta_7: for ||x||_1 <= theta_7 its
+# backward error is below the unit roundoff (Higham 2005, "The scaling and squaring method for the
+# matrix exponential revisited", SIAM J. Matrix Anal. Appl. 26(4), Table 2.3). The design model's
+# 12x12 ZOH matrix has a norm of ~0.1-0.5 at dt = 0.01 s, so it needs no scaling.
+_PADE7 = _pade_coefficients(7)
+_THETA7 = 9.504178996162932e-1
 
 
 @njit(cache=True)
@@ -152,19 +150,10 @@ def _lu_solve(a, b):
 
 
 @njit(cache=True)
-def _axpy(out, alpha, x):
-    """out += alpha x (square matrices; a loop, which numba compiles much faster than array expressions)."""
-    n, m = out.shape
-    for i in range(n):
-        for j in range(m):
-            out[i, j] += alpha * x[i, j]
-
-
-@njit(cache=True)
 def expm(a: np.ndarray) -> np.ndarray:
-    """e^a for a small dense square a (the 12x12 augmented ZOH matrix): the diagonal Pade approximant
-    of the lowest degree 3, 5, 7, 9 whose threshold covers ||a||_1, else degree 13 with scaling and
-    squaring (Higham 2005); equal to scipy.linalg.expm to rounding (tests/test_riccati.py)."""
+    """e^a for a small dense square a (the 12x12 augmented ZOH matrix): scaling by 2^-s so that
+    ||a||_1 / 2^s <= theta_7, the degree-7 Pade approximant, s squarings (Higham 2005);
+    equal to scipy.linalg.expm to rounding (tests/test_riccati.py)."""
     n = a.shape[0]
     norm1 = 0.0
     for j in range(n):
@@ -172,62 +161,39 @@ def expm(a: np.ndarray) -> np.ndarray:
         for i in range(n):
             col += abs(a[i, j])
         norm1 = max(norm1, col)
-    row, s = 4, 0
-    for cand in range(4):
-        if norm1 <= _THETA[cand]:
-            row = cand
-            break
-    if row == 4 and norm1 > _THETA[4]:
-        s = int(np.ceil(np.log2(norm1 / _THETA[4])))
+    s = 0
+    if norm1 > _THETA7:
+        s = int(np.ceil(np.log2(norm1 / _THETA7)))
     scale = 1.0 / (2.0 ** s)
     x = np.empty((n, n))
     for i in range(n):
         for j in range(n):
             x[i, j] = a[i, j] * scale
-    b = _PADE[row]
+    b = _PADE7
+    # U = x (b7 x^6 + b5 x^4 + b3 x^2 + b1 I), V = b6 x^6 + b4 x^4 + b2 x^2 + b0 I
     x2 = np.empty((n, n))
+    x4 = np.empty((n, n))
+    x6 = np.empty((n, n))
     _mm(x, x, x2, 1.0, 0.0)
-    u_in = np.zeros((n, n))  # U = x u_in (the odd terms), V (the even terms)
-    v = np.zeros((n, n))
+    _mm(x2, x2, x4, 1.0, 0.0)
+    _mm(x4, x2, x6, 1.0, 0.0)
+    u_in = np.empty((n, n))
+    v = np.empty((n, n))
     for i in range(n):
-        u_in[i, i] = b[1]
-        v[i, i] = b[0]
-    _axpy(u_in, b[3], x2)
-    _axpy(v, b[2], x2)
-    if row == 4:  # degree 13: U = x [x6 (b13 x6 + b11 x4 + b9 x2) + b7 x6 + b5 x4 + b3 x2 + b1 I]
-        x4 = np.empty((n, n))
-        x6 = np.empty((n, n))
-        _mm(x2, x2, x4, 1.0, 0.0)
-        _mm(x4, x2, x6, 1.0, 0.0)
-        inner = np.zeros((n, n))
-        _axpy(inner, b[13], x6)
-        _axpy(inner, b[11], x4)
-        _axpy(inner, b[9], x2)
-        _mm(x6, inner, u_in, 1.0, 1.0)
-        _axpy(u_in, b[7], x6)
-        _axpy(u_in, b[5], x4)
-        inner[:] = 0.0
-        _axpy(inner, b[12], x6)
-        _axpy(inner, b[10], x4)
-        _axpy(inner, b[8], x2)
-        _mm(x6, inner, v, 1.0, 1.0)
-        _axpy(v, b[6], x6)
-        _axpy(v, b[4], x4)
-    else:
-        xp = x2.copy()
-        nxt = np.empty((n, n))
-        for j in range(4, 2 * row + 4, 2):  # even powers x^4 .. x^(deg - 1), deg = 2 row + 3
-            _mm(xp, x2, nxt, 1.0, 0.0)
-            xp[:] = nxt
-            _axpy(u_in, b[j + 1], xp)
-            _axpy(v, b[j], xp)
+        for j in range(n):
+            u_in[i, j] = b[7] * x6[i, j] + b[5] * x4[i, j] + b[3] * x2[i, j]
+            v[i, j] = b[6] * x6[i, j] + b[4] * x4[i, j] + b[2] * x2[i, j]
+        u_in[i, i] += b[1]
+        v[i, i] += b[0]
     u = np.empty((n, n))
     _mm(x, u_in, u, 1.0, 0.0)
-    lhs = v.copy()
-    _axpy(lhs, -1.0, u)
-    r = v.copy()
-    _axpy(r, 1.0, u)
-    r = _lu_solve(lhs, r)
+    lhs = np.empty((n, n))
+    r = np.empty((n, n))
+    for i in range(n):
+        for j in range(n):
+            lhs[i, j] = v[i, j] - u[i, j]
+            r[i, j] = v[i, j] + u[i, j]
+    r = _lu_solve(lhs, r)  # (V - U)^-1 (V + U)
     tmp = np.empty((n, n))
     for _ in range(s):
         _mm(r, r, tmp, 1.0, 0.0)

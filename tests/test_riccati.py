@@ -17,7 +17,7 @@ FIELDS = ("u_rad", "du_dr", "rates_rad_s", "drates_dr", "deflections_rad", "ddef
 
 @pytest.mark.parametrize("norm1", [1e-3, 0.1, 0.5, 1.5, 4.0, 40.0])
 def test_expm_equals_scipy_for_every_pade_degree(norm1):
-    """norm1 spans the degree-3, 5, 7, 9 and 13 branches and scaling and squaring (40 > theta_13)."""
+    """norm1 from far below theta_7 (no scaling) to 40 (six squarings)."""
     rng = np.random.default_rng(7)
     for _ in range(10):
         a = rng.normal(size=(12, 12))
