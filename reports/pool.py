@@ -11,13 +11,15 @@ one, so neither process idles long at the end).
 Where there is no fork (or ``workers`` is 1, or one task), everything runs in this process. A worker
 that dies (killed, out of memory) breaks the pool: the keys without a result are then computed in
 this process, so the report is still built. An exception raised by ``fn`` is raised here, as in a
-serial run. (fn must be a module-level function; what it changes in ``state`` stays in the worker.)
+serial run; it, Ctrl-C or SIGTERM end the workers at once. (fn must be a module-level function;
+what it changes in ``state`` stays in the worker.)
 """
 
 from __future__ import annotations
 
 import multiprocessing
 import os
+import signal
 import sys
 from concurrent.futures import ProcessPoolExecutor
 from concurrent.futures.process import BrokenProcessPool
@@ -31,6 +33,14 @@ def default_workers() -> int:
         return max(1, len(os.sched_getaffinity(0)))
     except AttributeError:
         return max(1, os.cpu_count() or 1)
+
+
+def _quiet_worker() -> None:
+    """A figure worker leaves signals to the parent: Ctrl-C is the parent's to act on (it ends the
+    workers), SIGTERM ends a worker at once, without a traceback on the terminal."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    for sig in (signal.SIGTERM, signal.SIGHUP):
+        signal.signal(sig, signal.SIG_DFL)
 
 
 def _call(key):
@@ -55,15 +65,21 @@ def run_ordered(fn, keys: list, state, workers: int, cost=None) -> list:
     order = sorted(range(len(keys)), key=lambda i: -cost(keys[i])) if cost else list(range(len(keys)))
     results: dict[int, object] = {}
     _JOB = (fn, state)
+    before = set(multiprocessing.active_children())
+    pool = ProcessPoolExecutor(max_workers=min(workers, len(keys)), mp_context=ctx, initializer=_quiet_worker)
     try:
-        with ProcessPoolExecutor(max_workers=min(workers, len(keys)), mp_context=ctx) as pool:
-            futures = {i: pool.submit(_call, keys[i]) for i in order}
-            for i in order:
-                try:
-                    results[i] = futures[i].result()
-                except BrokenProcessPool:
-                    break
+        futures = {i: pool.submit(_call, keys[i]) for i in order}
+        for i in order:
+            try:
+                results[i] = futures[i].result()
+            except BrokenProcessPool:
+                break
+    except BaseException:  # Ctrl-C, SIGTERM, an exception in fn: stop the other parts at once
+        for proc in set(multiprocessing.active_children()) - before:
+            proc.terminate()
+        raise
     finally:
+        pool.shutdown(wait=True, cancel_futures=True)
         _JOB = None
     missing = [i for i in range(len(keys)) if i not in results]
     if missing:

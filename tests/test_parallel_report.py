@@ -98,3 +98,29 @@ def test_embedded_figures_go_to_files_for_the_pdf(tmp_path):
     out = images_to_files(html, tmp_path)
     assert "base64" not in out and out.count('src="file://') == 2
     assert (tmp_path / "figure-2.png").read_bytes() == b"\x89PNG fake"
+
+
+def _sleep(state, key):
+    import time
+    time.sleep(30)
+    return key
+
+
+def test_ctrl_c_while_figures_are_drawn_ends_the_workers_at_once():
+    import multiprocessing
+    import time
+
+    def ctrl_c(signum, frame):
+        raise KeyboardInterrupt
+
+    previous = signal.signal(signal.SIGALRM, ctrl_c)
+    signal.setitimer(signal.ITIMER_REAL, 0.5)
+    t0 = time.monotonic()
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            pool.run_ordered(_sleep, list(range(4)), None, workers=2)
+    finally:
+        signal.setitimer(signal.ITIMER_REAL, 0)
+        signal.signal(signal.SIGALRM, previous)
+    assert time.monotonic() - t0 < 10  # not the 30-s parts
+    assert not multiprocessing.active_children()
