@@ -7,9 +7,11 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from controller.compiled import interruptible
+
 
 @njit(cache=True)
-def scatter(theta, source, coef, target, out):
+def _scatter(theta, source, coef, target, out):
     """out = bincount(target, weights=coef * theta[source], minlength=out.size): the canonical
     data, affine in the parameters theta (controller.lp_canonical)."""
     out[:] = 0.0
@@ -18,7 +20,7 @@ def scatter(theta, source, coef, target, out):
 
 
 @njit(cache=True)
-def max_excess(g, x, h):
+def _max_excess(g, x, h):
     """max_i (g x - h)_i, NaN if any row or x is not finite-valued (NaN or inf in the product)."""
     m, n = g.shape
     worst = -np.inf
@@ -34,7 +36,7 @@ def max_excess(g, x, h):
 
 
 @njit(cache=True)
-def max_excess_two_sided(a, x, bu, bl):
+def _max_excess_two_sided(a, x, bu, bl):
     """max_i max((a x)_i - bu_i, bl_i - (a x)_i): the worst violation of bl <= a x <= bu, NaN if a
     row's value is not finite (NaN or inf in x)."""
     m, n = a.shape
@@ -53,7 +55,7 @@ def max_excess_two_sided(a, x, bu, bl):
 
 
 @njit(cache=True)
-def max_abs_affine(r, v, e):
+def _max_abs_affine(r, v, e):
     """max_k |r_k + (v e)_k| (rad/s): the predicted rates' worst magnitude after a relaxation e;
     NaN if any is NaN."""
     worst = 0.0
@@ -69,7 +71,7 @@ def max_abs_affine(r, v, e):
 
 
 @njit(cache=True)
-def max_abs_and_finite(rates, sens, ref):
+def _max_abs_and_finite(rates, sens, ref):
     """(max |rates| (NaN if one is NaN), every entry of sens and ref finite): the limiter's
     inactive test on the LQ's predicted rates, sensitivity and the reference over the horizon."""
     worst = 0.0
@@ -90,6 +92,14 @@ def max_abs_and_finite(rates, sens, ref):
                 finite = False
                 break
     return worst, finite
+
+
+# what the limiter calls: a signal during a call stays itself (controller.compiled)
+scatter = interruptible(_scatter)
+max_excess = interruptible(_max_excess)
+max_excess_two_sided = interruptible(_max_excess_two_sided)
+max_abs_affine = interruptible(_max_abs_affine)
+max_abs_and_finite = interruptible(_max_abs_and_finite)
 
 
 def warm_up() -> None:

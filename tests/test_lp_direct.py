@@ -375,7 +375,7 @@ from controller.limiter import CommandLimiter
 from controller.settings import LimiterSettings
 names = ("scatter", "max_excess", "max_excess_two_sided", "max_abs_affine", "max_abs_and_finite")
 lim = CommandLimiter(LimiterSettings(), 20)
-built = [len(getattr(k, n).signatures) for n in names]
+built = [len(getattr(k, n).kernel.signatures) for n in names]
 rng = np.random.default_rng(5)
 v = rng.normal(size=(60, 3))
 rates = rng.uniform(-0.6, 0.6, 60) - v @ np.array([0.4, -0.01, 0.02])
@@ -385,7 +385,7 @@ w = np.zeros((60, 3)); w[:, 0] = 1.0
 r = np.zeros(60); r[0], r[1] = 1.5, -1.5
 statuses.add(lim.limit(r.reshape(20, 3), w, np.tile([-2.0, 0.0, 0.0], (20, 1)), 0.7).status)
 import json
-print(json.dumps([sorted(statuses), built, [len(getattr(k, n).signatures) for n in names]]))
+print(json.dumps([sorted(statuses), built, [len(getattr(k, n).kernel.signatures) for n in names]]))
 """
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,
                          cwd=str(pathlib.Path(__file__).resolve().parents[1])).stdout
