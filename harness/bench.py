@@ -33,6 +33,7 @@ from aircraft.truth_plant import TruthModelPlant
 from controller.law import PilotCommand, RecedingHorizonController
 from harness import scenario as scen
 from harness.run import DT_S, controller_settings
+from harness.threads import frozen_heap
 
 STAGES = ("linearize", "lq", "limiter", "total")
 
@@ -65,6 +66,13 @@ def measure(repeats: int = 3, ready=None, failure_knowledge: str | None = None) 
     controllers = [RecedingHorizonController(settings, src) for _ in range(repeats)]
     if ready:
         ready()
+    with frozen_heap():  # as harness.run flies: no full garbage collection over the set-up inside a step
+        _fly_all(controllers, s, trim, src, samples, failure_knowledge)
+    return samples
+
+
+def _fly_all(controllers, s, trim, src, samples: dict, failure_knowledge: str | None) -> None:
+    """The timed loops of :func:`measure`: every controller flies the roll once; samples appended."""
     for ctl in controllers:
         plant = TruthModelPlant(src)
         state = plant.reset(trim)
@@ -89,7 +97,6 @@ def measure(repeats: int = 3, ready=None, failure_knowledge: str | None = None) 
                 samples["lp_solve"].append(step.timings_ms["lp_solve"])
                 samples["lp_stage"].append(step.timings_ms["limiter"])
             state = plant.step(step.command, DT_S)
-    return samples
 
 
 def _stats(v) -> tuple[float, float, float, float]:

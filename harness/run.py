@@ -52,6 +52,7 @@ from controller.limiter import LimiterError
 from controller.settings import ControllerSettings, LimiterSettings
 from harness import criteria, ident_log, interrupt, labels, metrics, rundir
 from harness.scenario import Scenario
+from harness.threads import frozen_heap
 
 DT_S = 0.01
 FLUSH_EVERY_STEPS = 100  # one simulated second
@@ -215,9 +216,10 @@ def _fly(scenario: Scenario, plant_name: str, out: Path, progress, modes_every_s
                 rundir.open_stream(out / "modes.csv") as mh:
             ident_fh = rundir.open_stream(out / "identification.csv") if ctl.identified is not None else None
             try:
-                k, write_error, status, message = _loop(
-                    scenario, plant_name, plant, ctl, sensors, state, derivatives_for, tau, beta0, run_info,
-                    progress, modes_every_steps, fh, th, mh, ident_fh)
+                with frozen_heap():
+                    k, write_error, status, message = _loop(
+                        scenario, plant_name, plant, ctl, sensors, state, derivatives_for, tau, beta0, run_info,
+                        progress, modes_every_steps, fh, th, mh, ident_fh)
             finally:
                 if ident_fh:
                     ident_fh.close()

@@ -1,4 +1,4 @@
-"""BLAS thread pinning for every process that computes.
+"""BLAS thread pinning for every process that computes, and the heap frozen for the closed loop.
 
 numpy/scipy on OpenBLAS start one thread per core in every process; with two processes
 on two cores a 0.4-ms control step became 7.7 ms (the BLAS threads of one process
@@ -8,6 +8,8 @@ BLAS thread per process is also the fastest choice when the machine is idle.
 
 from __future__ import annotations
 
+import contextlib
+import gc
 import os
 
 BLAS_THREADS = 1
@@ -21,3 +23,16 @@ def pin_blas_threads(n: int = BLAS_THREADS) -> None:
     for var in _ENV_VARS:
         os.environ[var] = str(n)
     threadpool_limits(limits=n)
+
+
+@contextlib.contextmanager
+def frozen_heap():
+    """The closed loop's block: everything alive at its start (imports, trim, the compiled kernels,
+    CVXPY's problems) moved out of the cyclic garbage collector's sight (gc.freeze), given back at
+    the end. Without it a full collection over that heap landed inside one control step: a step of
+    78-154 ms in every ``vvroll bench`` (4.5 ms worst with it)."""
+    gc.freeze()  # no gc.collect() first: over this heap it costs ~0.1 s; frozen garbage is freed after
+    try:
+        yield
+    finally:
+        gc.unfreeze()

@@ -29,3 +29,21 @@ def test_blas_is_pinned_to_one_thread_in_tests():
     pools = [p for p in threadpool_info() if p["user_api"] == "blas"]
     assert pools and all(p["num_threads"] == 1 for p in pools)
     assert "1 thread" in bench.blas_description()
+
+
+def test_frozen_heap_freezes_for_the_block_and_gives_it_back():
+    """The closed loop runs with the set-up's heap frozen (no full collection over it inside a step,
+    which cost one 78-154 ms step per bench), and the heap is given back after, even on an error."""
+    import gc
+
+    from harness.threads import frozen_heap
+
+    assert gc.get_freeze_count() == 0
+    keep = [[i] for i in range(1000)]  # container objects the collector tracks
+    with frozen_heap():
+        assert gc.get_freeze_count() >= len(keep)
+    assert gc.get_freeze_count() == 0
+    with pytest.raises(RuntimeError):
+        with frozen_heap():
+            raise RuntimeError("inside the loop")
+    assert gc.get_freeze_count() == 0
