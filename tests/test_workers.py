@@ -17,12 +17,14 @@ def _job(tmp_path, name, builtin="alpha-pulse", duration_s=1.0, **kw):
 
 
 def _wait_dead(pid, timeout_s=10.0):
-    """Until ``pid`` (our child, not reaped: multiprocessing reaps it) is a zombie."""
+    """Until ``pid`` (our child) has exited, left waitable (WNOWAIT: multiprocessing reaps it). Not
+    /proc's "Z" of its main thread: with OpenBLAS's threads still exiting the child is not yet
+    waitable, the harness then sees it alive and gives it the next run (seen in CI, where
+    OPENBLAS_NUM_THREADS is not set)."""
     t0 = time.monotonic()
     while time.monotonic() - t0 < timeout_s:
-        with open(f"/proc/{pid}/stat") as fh:
-            if fh.read().rsplit(")", 1)[1].split()[0] == "Z":
-                return
+        if os.waitid(os.P_PID, pid, os.WEXITED | os.WNOHANG | os.WNOWAIT) is not None:
+            return
         time.sleep(0.01)
     raise AssertionError(f"{pid} still alive")
 
