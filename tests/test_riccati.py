@@ -82,6 +82,7 @@ def test_riccati_horizon_length_follows_settings(derivatives):
 def test_a_signal_during_a_kernel_call_stays_a_keyboard_interrupt():
     """A handler's KeyboardInterrupt landing while numba boxes a result came out as a SystemError
     (a SIGINT mid-run was recorded as a crash); the wrapped kernels re-raise it as itself."""
+    import gc
     import signal
 
     from controller import riccati
@@ -98,6 +99,8 @@ def test_a_signal_during_a_kernel_call_stays_a_keyboard_interrupt():
             np.ones(3))
     previous = signal.signal(signal.SIGALRM, handler)
     caught = []
+    gc_was_enabled = gc.isenabled()
+    gc.disable()  # the handler must not land in a garbage-collector callback (hypothesis installs one)
     try:
         for trial in range(60):
             signal.setitimer(signal.ITIMER_REAL, 0.0003 + 1e-5 * trial)
@@ -110,5 +113,7 @@ def test_a_signal_during_a_kernel_call_stays_a_keyboard_interrupt():
     finally:
         signal.setitimer(signal.ITIMER_REAL, 0)
         signal.signal(signal.SIGALRM, previous)
+        if gc_was_enabled:
+            gc.enable()
     assert caught and set(caught) == {Stop}, set(caught)
 
