@@ -36,6 +36,7 @@ N_X = N_XI + N_Z
 N_RES = 14
 TRACKED = (0, 3, 4)  # P, alpha, beta in xi
 
+
 @njit(cache=True)
 def _mm(a, b, out, alpha, beta):
     """out = alpha a @ b + beta out, for small dense matrices (beta = 0: out is only written).
@@ -108,7 +109,8 @@ def _pade_coefficients(m: int) -> np.ndarray:
 # The degree-7 diagonal Pade approximant and its 1-norm threshold theta_7: for ||x||_1 <= theta_7 its
 # backward error is below the unit roundoff (Higham 2005, "The scaling and squaring method for the
 # matrix exponential revisited", SIAM J. Matrix Anal. Appl. 26(4), Table 2.3). The design model's
-# 12x12 ZOH matrix has a norm of ~0.1-0.5 at dt = 0.01 s, so it needs no scaling.
+# 12x12 ZOH matrix has a 1-norm of 0.39 at dt = 0.01 s, tau = 0.05 s (its actuator columns; the same
+# over random states of the roll's envelope), so it needs no scaling.
 _PADE7 = _pade_coefficients(7)
 _THETA7 = 9.504178996162932e-1
 
