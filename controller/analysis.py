@@ -65,8 +65,9 @@ class ClosedLoopModes:
 
 def first_move_gains(lq: HorizonLQ, model: DiscreteModel, lin: Linearization,
                      roll_stick: bool) -> tuple[np.ndarray, np.ndarray]:
-    """(F 3x8, F_z 3x3): d(u_0)/d(xi) and d(u_0)/d(z) of the law at this linearization (one normal
-    matrix for the 12 right-hand sides; tests compare it with unit re-solves of ``lq.solve``)."""
+    """(F 3x8, F_z 3x3): d(u_0)/d(xi) and d(u_0)/d(z) of the law at this linearization (the first
+    stage's Riccati gain K_0; tests compare it with unit re-solves of ``lq.solve`` and with the
+    condensed normal equations)."""
     return lq.first_move_gains(model, lin, roll_stick)
 
 

@@ -30,7 +30,7 @@ def frozen_heap():
     """The closed loop's block: everything alive at its start (imports, trim, the compiled kernels,
     CVXPY's problems) moved out of the cyclic garbage collector's sight (gc.freeze), given back at
     the end. Without it a full collection over that heap landed inside one control step: a step of
-    78-154 ms in every ``vvroll bench`` (4.5 ms worst with it)."""
+    78-154 ms in every ``vvroll bench`` (worst step 0.5-1.6 ms with it, 2 runs)."""
     gc.freeze()  # no gc.collect() first: over this heap it costs ~0.1 s; frozen garbage is freed after
     try:
         yield
