@@ -2,6 +2,8 @@
 exponential against scipy.linalg.expm, the Riccati horizon LQ against the condensed normal
 equations (HorizonLQ.solve_dense), which tests/test_controller.py checks against an independent QP."""
 
+import dataclasses
+
 import numpy as np
 import pytest
 import scipy.linalg
@@ -117,3 +119,17 @@ def test_a_signal_during_a_kernel_call_stays_a_keyboard_interrupt():
             gc.enable()
     assert caught and set(caught) == {Stop}, set(caught)
 
+
+
+def test_riccati_refuses_a_model_without_the_actuators_zoh_structure(derivatives):
+    """The recursion skips the structural zeros of Ad/Bd/cd's actuator rows: a model that has
+    something there (here an actuator coupled to P) is refused, not solved wrongly."""
+    lq = HorizonLQ(ControllerSettings())
+    model, lin, xi0, z0, ref, rs = next(_cases(derivatives))
+    lq.solve(model, lin, xi0, z0, ref, rs)
+    for name, idx in (("ad", (6, 0)), ("bd", (5, 1)), ("cd", (7,))):
+        arr = getattr(model, name).copy()
+        arr[idx] = 1e-3
+        bad = dataclasses.replace(model, **{name: arr})
+        with pytest.raises(ValueError, match="actuator"):
+            lq.solve(bad, lin, xi0, z0, ref, rs)
