@@ -21,6 +21,7 @@ import numpy as np
 import pandas as pd
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
+from matplotlib.layout_engine import PlaceHolderLayoutEngine
 
 PLANT_COLOR = {"truth": "tab:blue", "jsbsim": "tab:red"}
 PLANT_LINE = {"truth": ("-", "o"), "jsbsim": ("--", "x")}  # (line style, marker)
@@ -159,6 +160,15 @@ def overlay(series: list[Series], panels: list[Panel], title: str) -> Figure:
     return fig
 
 
+def drop_spent_layout(fig: Figure) -> None:
+    """Forget the placeholder that ``fig.tight_layout()`` leaves as the figure's layout engine: with any
+    engine set, savefig first draws the whole figure once more with drawing disabled (for an engine that
+    lays out at draw time), which for a placeholder computes nothing — it was ~40 % of the report's
+    savefig time (ticks, text, legend placement all computed twice). The pixels are the same."""
+    if isinstance(fig.get_layout_engine(), PlaceHolderLayoutEngine):
+        fig.set_layout_engine(None)
+
+
 def png_b64(fig: Figure, dpi: int = 100) -> str:
     """The figure as a base64 PNG, RGB. The figures are opaque (white face), so dropping the alpha
     channel loses nothing, and WeasyPrint then embeds the image as it is instead of splitting out an
@@ -166,6 +176,7 @@ def png_b64(fig: Figure, dpi: int = 100) -> str:
     transparent pixel keeps its alpha channel."""
     from PIL import Image
     canvas = FigureCanvasAgg(fig)
+    drop_spent_layout(fig)
     raw = io.BytesIO()
     fig.savefig(raw, format="rgba", dpi=dpi)
     width, height = int(canvas.renderer.width), int(canvas.renderer.height)

@@ -12,7 +12,7 @@ from pathlib import Path
 
 import pandas as pd
 
-from reports.plots import escape
+from reports.plots import drop_spent_layout, escape
 
 # short name -> (history.csv column, axis label, reference column drawn dotted or None)
 SIGNALS = {
@@ -90,6 +90,7 @@ def plot_runs(run_dirs, out: Path, signals: str | None = None) -> Path:
     axes[0, 0].legend(fontsize=8, loc="best")
     axes[-1, 0].set_xlabel("t (s)")
     fig.tight_layout()
+    drop_spent_layout(fig)
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(out, dpi=110)
