@@ -2,7 +2,8 @@
 
 Every dt: prefilter the pilot commands, and preview the prefilters over the horizon for
 the pilot input held (settings.reference_preview) -> relinearize the reduced model about
-the measured state (Sec. III) -> discretize with actuators (Sec. IV A) -> horizon LQ
+the measured state (Sec. III) -> discretize with actuators (Sec. IV A) (both in one compiled call,
+controller.design_kernel) -> horizon LQ
 (Sec. IV B, D) -> LP limiter relaxes the reference by a constant eps (Sec. IV E) -> apply
 the first move of the relaxed optimum; integrators integrate the error against the relaxed
 reference (so no anti-windup logic is needed, as the paper notes).
@@ -23,10 +24,9 @@ import numpy as np
 from aircraft.condition import PlantState, SurfaceCommand
 from aircraft.damage import INTACT, Damage
 from aircraft.derivatives import DerivativeSet
-from controller.design_model import discretize
+from controller import design_kernel
 from controller.limiter import CommandLimiter, LimiterResult
 from controller.model_guard import IdentificationSnapshot, IdentifiedModel
-from controller.linearization import linearize
 from controller.lq import HorizonLQ, HorizonSolution
 from controller.prefilters import FirstOrderFilter, RollFlyingQualitiesFilter
 from controller.settings import ControllerSettings
@@ -79,6 +79,9 @@ class RecedingHorizonController:
         self.roll_filter = RollFlyingQualitiesFilter(pf.roll_tau_apply_s, pf.roll_tau_arrest_s)
         self.alpha_filter = FirstOrderFilter(pf.alpha_tau_s)
         self.beta_filter = FirstOrderFilter(pf.beta_tau_s)
+        self._tau_s = np.asarray(settings.actuator_tau_s, dtype=float)
+        self._packed_for: DerivativeSet | None = None  # the set self._packed was packed from
+        design_kernel.warm_up()
         self.reset(PilotCommand(0.0, 0.0, 0.0))
 
     def reset(self, pilot: PilotCommand) -> None:
@@ -116,7 +119,6 @@ class RecedingHorizonController:
         fast = state.fast_state
         if not all(map(math.isfinite, fast)):
             raise ValueError(f"non-finite measured state at t={state.t_s:.3f} s")
-        x_fast = np.array(fast)
         ident = None
         if self.identified is not None:
             self.derivatives, ident = self.identified.update(state, roll_stick=abs(pilot.p_rad_s) > 0.0)
@@ -136,8 +138,10 @@ class RecedingHorizonController:
         else:
             ref_horizon = ref
 
-        lin = linearize(self.derivatives, x_fast, state.theta_stab_rad, state.phi_stab_rad)
-        model = discretize(lin, s.actuator_tau_s, s.dt_s)
+        if self.derivatives is not self._packed_for:  # a new set: failure learnt, or identified
+            self._packed, self._packed_for = design_kernel.pack(self.derivatives), self.derivatives
+        lin, model = design_kernel.design_model_at(self._packed, fast, state.theta_stab_rad, state.phi_stab_rad,
+                                                   self._tau_s, s.dt_s)
         t1 = time.perf_counter()
         xi0 = np.array(fast + tuple(state.surfaces_rad))
         horizon = self.lq.solve(model, lin, xi0, self.z, ref_horizon, roll_stick=abs(pilot.p_rad_s) > 0.0)

@@ -26,11 +26,6 @@ class Linearization:
     b: np.ndarray
     c: np.ndarray
 
-    @property
-    def ab(self) -> np.ndarray:
-        """[A B] (5x8): the accelerations' dependence on the design state xi = (X1, deflections)."""
-        return np.hstack([self.a, self.b])
-
 
 def jacobian_fast(d: DerivativeSet, x_fast) -> np.ndarray:
     """A = d f11 / d X1 at X1 = (P, Q, R, alpha, beta) (rad/s, rad)."""

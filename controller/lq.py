@@ -199,7 +199,7 @@ class HorizonLQ:
             x_ss[:N_XI, 1:] = dxi_dr
         else:
             p_term, x_ss = self._no_terminal
-        return horizon(model.ad, model.bd, model.cd, lin.ab, lin.c, np.asarray(xi0, dtype=float),
+        return horizon(model.ad, model.bd, model.cd, lin.a, lin.b, lin.c, np.asarray(xi0, dtype=float),
                        np.asarray(z0, dtype=float), ref, self.stage_w[bool(roll_stick)], self.dt, p_term, x_ss,
                        self.tau)
 

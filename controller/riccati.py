@@ -227,7 +227,7 @@ def expm(a: np.ndarray) -> np.ndarray:
 
 
 @njit(cache=True)
-def _stage_matrices(ad, bd, cd, ab, c, dt):
+def _stage_matrices(ad, bd, cd, a_fast, b_fast, c, dt):
     """M_x (14x11), M_u (14x3) and m_c (14,) = out_next phi_c + [0; 0; 0; c], phi_c = [cd; -dt C cd]
     the part of phi_k that does not depend on k (out_next: the residual rows as functions of
     x_{k+1})."""
@@ -250,7 +250,8 @@ def _stage_matrices(ad, bd, cd, ab, c, dt):
         out[i, TRACKED[i]] = 1.0
         out[3 + i, N_XI + i] = 1.0
         out[6 + i, N_FAST + i] = 1.0
-    out[9:14, :N_XI] = ab
+    out[9:14, :N_FAST] = a_fast
+    out[9:14, N_FAST:N_XI] = b_fast
     m_x = np.zeros((N_RES, N_X))
     m_u = np.zeros((N_RES, N_ACT))
     _mm(out, phi, m_x, 1.0, 0.0)
@@ -266,10 +267,10 @@ def _stage_matrices(ad, bd, cd, ab, c, dt):
 
 
 @njit(cache=True)
-def horizon_riccati(ad, bd, cd, ab, c, xi0, z0, ref, w, dt, p_term, x_ss, tau):
+def horizon_riccati(ad, bd, cd, a_fast, b_fast, c, xi0, z0, ref, w, dt, p_term, x_ss, tau):
     """The horizon optimum and its reference sensitivity (module docstring).
 
-    ad (8x8), bd (8x3), cd (8,): the discrete design model; ab (5x8) = [A B], c (5,): the
+    ad (8x8), bd (8x3), cd (8,): the discrete design model; a_fast (5x5) = A, b_fast (5x3) = B, c (5,): the
     continuous accelerations' model; xi0 (8,), z0 (3,); ref (N, 3): r_1..r_N (P rad/s, alpha rad,
     beta rad); w (14,): squared residual weights (tracked, integrals, increments, accelerations);
     dt (s); p_term (11x11) terminal weight (zeros: none); x_ss (11, 4): terminal target for the data
@@ -288,7 +289,7 @@ def horizon_riccati(ad, bd, cd, ab, c, xi0, z0, ref, w, dt, p_term, x_ss, tau):
     """
     n = ref.shape[0]
     ncol = 4  # the data, then unit offsets on the three references
-    m_x, m_u, phi_c, m_c = _stage_matrices(ad, bd, cd, ab, c, dt)
+    m_x, m_u, phi_c, m_c = _stage_matrices(ad, bd, cd, a_fast, b_fast, c, dt)
     mxw = np.ascontiguousarray(m_x.T * w)  # (11 x 14) M_x' W
     muw = np.ascontiguousarray(m_u.T * w)  # (3 x 14)
     q = np.empty((N_X, N_X))
@@ -528,6 +529,7 @@ def warm_up() -> None:
     ad = np.eye(N_XI)
     bd = np.vstack([np.zeros((N_FAST, N_ACT)), np.eye(N_ACT)])
     expm(np.zeros((N_XI + N_ACT + 1, N_XI + N_ACT + 1)))
-    horizon_riccati(ad, bd, np.zeros(N_XI), np.ones((N_FAST, N_XI)), np.zeros(N_FAST), np.zeros(N_XI),
+    horizon_riccati(ad, bd, np.zeros(N_XI), np.ones((N_FAST, N_FAST)), np.ones((N_FAST, N_ACT)), np.zeros(N_FAST),
+                    np.zeros(N_XI),
                     np.zeros(N_Z), np.zeros((1, N_Z)), np.ones(N_RES), 0.01, np.zeros((N_X, N_X)),
                     np.zeros((N_X, 4)), np.ones(N_ACT))

@@ -96,7 +96,7 @@ def test_a_signal_during_a_kernel_call_stays_a_keyboard_interrupt():
         raise Stop()
 
     riccati.warm_up()
-    args = (np.eye(8), np.vstack([np.zeros((5, 3)), np.eye(3)]), np.zeros(8), np.ones((5, 8)), np.zeros(5),
+    args = (np.eye(8), np.vstack([np.zeros((5, 3)), np.eye(3)]), np.zeros(8), np.ones((5, 5)), np.ones((5, 3)), np.zeros(5),
             np.zeros(8), np.zeros(3), np.zeros((20, 3)), np.ones(14), 0.01, np.zeros((11, 11)), np.zeros((11, 4)),
             np.ones(3))
     previous = signal.signal(signal.SIGALRM, handler)
