@@ -8,9 +8,18 @@ paper's assumption over the horizon) without changing the filter's state.
 
 from __future__ import annotations
 
+import functools
 import math
 
 import numpy as np
+
+
+@functools.lru_cache(maxsize=64)
+def decay_powers(tau_s: float, n: int, dt_s: float) -> np.ndarray:
+    """(n,) exp(-dt/tau)^k, k = 1..n (read-only, cached: the previews' closed form)."""
+    powers = math.exp(-dt_s / tau_s) ** np.arange(1, n + 1)
+    powers.flags.writeable = False
+    return powers
 
 
 class FirstOrderFilter:
@@ -31,8 +40,7 @@ class FirstOrderFilter:
 
     def preview(self, u: float, n: int, dt_s: float) -> np.ndarray:
         """(n,) outputs of the next n steps with u held; the state is unchanged."""
-        decay = math.exp(-dt_s / self.tau_s)
-        return u + (self.y - u) * decay ** np.arange(1, n + 1)
+        return u + (self.y - u) * decay_powers(self.tau_s, n, dt_s)
 
 
 class RollFlyingQualitiesFilter:
@@ -85,6 +93,6 @@ class RollFlyingQualitiesFilter:
         if k < n:
             y = self.apply.y
             tau = self.apply.tau_s if abs(p) >= abs(y) else self.tau_arrest_s
-            out[k:] = p + (y - p) * math.exp(-dt_s / tau) ** np.arange(1, n - k + 1)
+            out[k:] = p + (y - p) * decay_powers(tau, n - k, dt_s)
         self.apply.y = y0
         return out
