@@ -35,6 +35,7 @@ from controller.design_model import N_ACT, N_FAST, N_XI, DiscreteModel
 from controller.linearization import Linearization
 from controller.riccati import horizon, warm_up
 from controller.settings import ControllerSettings
+from controller import terminal
 from controller.terminal import dare_doubling, equilibrium, infinite_horizon_problem
 
 TRACKED_ROWS = (0, 3, 4)  # P, alpha, beta in xi
@@ -113,6 +114,8 @@ class HorizonLQ:
         self._no_terminal = (np.zeros((N_XI + 3, N_XI + 3)), np.zeros((N_XI + 3, 4)))
         self._terminal_cache: tuple | None = None  # (model, roll_stick, P): analysis re-solves one model
         warm_up()  # compile or load the kernels now, not in the first control step
+        if settings.terminal_cost == "dare":
+            terminal.warm_up()
 
     def _toeplitz(self, blocks: np.ndarray) -> np.ndarray:
         """(n, r, 3) impulse-response blocks -> (n r, 3 n) block lower-Toeplitz matrix."""

@@ -139,7 +139,7 @@ _THETA7 = 9.504178996162932e-1
 
 
 @njit(cache=True)
-def _lu_solve(a, b):
+def lu_solve(a, b):
     """a^-1 b by Gaussian elimination with partial pivoting (a, b overwritten; small dense a)."""
     n = a.shape[0]
     m = b.shape[1]
@@ -150,7 +150,7 @@ def _lu_solve(a, b):
             if abs(a[i, k]) > big:
                 piv, big = i, abs(a[i, k])
         if big == 0.0:
-            raise np.linalg.LinAlgError("singular matrix in the Pade solve of expm")
+            raise np.linalg.LinAlgError("singular matrix in an LU solve (expm's Pade denominator or the DARE doubling)")
         if piv != k:
             for j in range(n):
                 a[k, j], a[piv, j] = a[piv, j], a[k, j]
@@ -218,7 +218,7 @@ def expm(a: np.ndarray) -> np.ndarray:
         for j in range(n):
             lhs[i, j] = v[i, j] - u[i, j]
             r[i, j] = v[i, j] + u[i, j]
-    r = _lu_solve(lhs, r)  # (V - U)^-1 (V + U)
+    r = lu_solve(lhs, r)  # (V - U)^-1 (V + U)
     tmp = np.empty((n, n))
     for _ in range(s):
         _mm(r, r, tmp, 1.0, 0.0)

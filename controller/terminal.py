@@ -20,10 +20,13 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 from scipy.linalg import solve_discrete_are
 
+from controller.compiled import interruptible
 from controller.design_model import N_ACT, N_FAST, N_XI, DiscreteModel
 from controller.linearization import Linearization
+from controller.riccati import _mm, _mtm, lu_solve
 
 TRACKED_ROWS = (0, 3, 4)  # P, alpha, beta in xi
 N_Z = 3
@@ -115,21 +118,70 @@ def equilibrium(lin: Linearization) -> tuple[np.ndarray, np.ndarray]:
 def dare_doubling(problem: InfiniteHorizonProblem, tol: float = 1e-13, max_iter: int = 40) -> np.ndarray:
     """The same stabilizing P by the structure-preserving doubling algorithm: after k iterations H_k
     is the cost-to-go of 2^k stages (the Riccati iteration from P = 0 doubled each time), so ~14
-    iterations of 11x11 algebra reach the 4.6-s slow mode's limit; scipy's QZ route costs ~40x more.
+    iterations of 11x11 algebra reach the 4.6-s slow mode's limit (compiled: ~0.1 ms; in numpy it
+    was 0.40 ms, scipy's QZ route ~40x more; tested against scipy's in tests/test_terminal_cost.py).
     Cross term removed first: A = Phi - Gamma R^-1 S', Q = Q - S R^-1 S', G = Gamma R^-1 Gamma'."""
-    r_inv_st = np.linalg.solve(problem.r, problem.s.T)
-    a = problem.phi - problem.gamma @ r_inv_st
-    h = problem.q - problem.s @ r_inv_st
-    g = problem.gamma @ np.linalg.solve(problem.r, problem.gamma.T)
-    n = a.shape[0]
-    eye = np.eye(n)
+    h, converged = _doubling_checked(problem.phi, problem.gamma, problem.q, problem.r, problem.s, tol, max_iter)
+    if not converged:
+        raise TerminalCostError(f"DARE doubling did not converge in {max_iter} iterations")
+    return h
+
+
+@njit(cache=True)
+def _doubling(phi, gamma, q, r, s, tol, max_iter):
+    """(P, converged) of :func:`dare_doubling`; every solve by LU with partial pivoting."""
+    n, m = gamma.shape
+    rhs = np.empty((m, 2 * n))
+    rhs[:, :n] = s.T
+    rhs[:, n:] = gamma.T
+    sol = lu_solve(r.copy(), rhs)  # R^-1 [S' Gamma']
+    r_inv_st = np.ascontiguousarray(sol[:, :n])
+    r_inv_gt = np.ascontiguousarray(sol[:, n:])
+    a = phi.copy()
+    h = q.copy()
+    g = np.zeros((n, n))
+    _mm(gamma, r_inv_st, a, -1.0, 1.0)
+    _mm(s, r_inv_st, h, -1.0, 1.0)
+    _mm(gamma, r_inv_gt, g, 1.0, 0.0)
+    w = np.empty((n, n))
+    ag = np.empty((n, 2 * n))
+    hwa = np.empty((n, n))
+    dh = np.empty((n, n))
+    wga = np.empty((n, n))
+    a_next = np.empty((n, n))
     for _ in range(max_iter):
-        wag = np.linalg.solve(eye + g @ h, np.hstack([a, g]))  # W^-1 [A G]
-        wa, wg = wag[:, :n], wag[:, n:]
-        dh = a.T @ h @ wa
-        h = h + dh
-        g = g + a @ wg @ a.T
-        a = a @ wa
-        if np.max(np.abs(dh)) <= tol * np.max(np.abs(h)):
-            return 0.5 * (h + h.T)
-    raise TerminalCostError(f"DARE doubling did not converge in {max_iter} iterations")
+        _mm(g, h, w, 1.0, 0.0)
+        for i in range(n):
+            w[i, i] += 1.0
+        ag[:, :n] = a
+        ag[:, n:] = g
+        wag = lu_solve(w, ag)  # W^-1 [A G], W = I + G H (w and ag overwritten)
+        wa = np.ascontiguousarray(wag[:, :n])
+        wg = np.ascontiguousarray(wag[:, n:])
+        _mm(h, wa, hwa, 1.0, 0.0)
+        _mtm(a, hwa, dh, 1.0, 0.0)  # A' H W^-1 A
+        _mm(a, wg, wga, 1.0, 0.0)
+        _mm(wga, np.ascontiguousarray(a.T), g, 1.0, 1.0)  # G + A W^-1 G A'
+        _mm(a, wa, a_next, 1.0, 0.0)
+        a[:] = a_next
+        big_dh = 0.0
+        big_h = 0.0
+        for i in range(n):
+            for j in range(n):
+                h[i, j] += dh[i, j]
+                big_dh = max(big_dh, abs(dh[i, j]))
+                big_h = max(big_h, abs(h[i, j]))
+        if big_dh <= tol * big_h:
+            return 0.5 * (h + h.T), True
+    return h, False
+
+
+_doubling_checked = interruptible(_doubling)
+
+
+def warm_up() -> None:
+    """Compile (or load from numba's cache) the doubling kernel now, not in the first control step."""
+    n, m = N_X, N_ACT
+    gamma = np.zeros((n, m))
+    gamma[:m] = np.eye(m)
+    _doubling(0.5 * np.eye(n), gamma, np.eye(n), np.eye(m), np.zeros((n, m)), 1e-13, 40)

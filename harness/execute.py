@@ -33,6 +33,7 @@ from pathlib import Path
 from controller.design_kernel import warm_up as warm_up_model
 from controller.lp_kernels import warm_up as warm_up_limiter
 from controller.riccati import warm_up
+from controller.terminal import warm_up as warm_up_terminal
 from harness import interrupt
 from harness.scenario import Scenario
 
@@ -204,6 +205,7 @@ def run_jobs(jobs: list[Job], workers: int, force: bool = False, on_start=None, 
     ctx = _context()
     warm_up()  # the controller's compiled kernels, once here: forked runs inherit them (no load, no compile)
     warm_up_model()
+    warm_up_terminal()
     warm_up_limiter()
     pending = deque((i, 0) for i in range(len(jobs)))
     pool: list[_Worker] = []
