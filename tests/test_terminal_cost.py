@@ -13,7 +13,7 @@ from controller.design_model import discretize
 from controller.linearization import linearize
 from controller.lq import HorizonLQ
 from controller.settings import ControllerSettings, Weights
-from controller.terminal import dare_doubling, dare_weight, equilibrium, infinite_horizon_problem
+from controller.terminal import TerminalCostError, dare_doubling, dare_weight, equilibrium, infinite_horizon_problem
 
 
 @pytest.fixture(scope="module")
@@ -42,6 +42,17 @@ def test_dare_weight_is_the_limit_of_long_horizons(design_at_trim):
     assert errors[20] > 0.5 and errors[300] > 1e-3  # the paper's N = 20 (0.2 s) is far from it
     assert errors[20000] < 1e-10
     # the doubling algorithm the law uses: the same P
+    assert np.max(np.abs(dare_doubling(prob) - p_inf)) / np.max(np.abs(p_inf)) < 1e-11
+
+
+def test_doubling_that_does_not_converge_says_so(design_at_trim):
+    """Two doublings (4 stages) are far from the limit: an error naming the iteration budget, not a
+    P that is not the DARE's."""
+    lin, model = design_at_trim
+    prob = _problem(ControllerSettings(), lin, model)
+    with pytest.raises(TerminalCostError, match="did not converge in 2 iterations"):
+        dare_doubling(prob, max_iter=2)
+    p_inf = dare_weight(prob)  # and the problem is left as it was
     assert np.max(np.abs(dare_doubling(prob) - p_inf)) / np.max(np.abs(p_inf)) < 1e-11
 
 
