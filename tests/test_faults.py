@@ -134,9 +134,13 @@ def test_validate_with_a_worker_killed_builds_the_report_from_all_runs(tmp_path,
 
 def test_ctrl_c_during_validate_stops_at_once_and_reports_what_finished(tmp_path, monkeypatch, capsys):
     sent = []
+    flying = set()
 
     def ctrl_c(i, t_s, pid):
-        if t_s >= 0.3 and not sent:
+        flying.add(i)
+        # both workers' runs under way (under load the second can start a few hundred steps late;
+        # a run ended before it began writes nothing), then Ctrl-C
+        if t_s >= 0.3 and flying >= {0, 1} and not sent:
             sent.append(i)
             os.kill(os.getpid(), signal.SIGINT)  # to the harness only: it must pass it on to the workers
 
