@@ -484,10 +484,11 @@ def build_report(run_dirs: list[Path], out_dir: Path, generated: str | None = No
                  workers: int | None = None) -> tuple[Path, Path | None]:
     """Write report.html and report.pdf into out_dir; return their paths (pdf None if WeasyPrint
     cannot run on this machine; the reason goes to stderr). ``workers``: processes drawing the
-    figures (default: the CPUs this process may use; the bytes do not depend on it)."""
+    figures and laying the PDF out (default: the CPUs this process may use; the HTML's bytes and the PDF's
+    pages do not depend on it)."""
     if not run_dirs:
         raise ReportInputError("no run folders given")
     runs = [load_run(Path(p)) for p in run_dirs]
     generated = generated or dt.datetime.now().strftime("%Y-%m-%d %H:%M")
     workers = pool.default_workers() if workers is None else workers
-    return render_document(build_document(runs, generated, workers), Path(out_dir), "report")
+    return render_document(build_document(runs, generated, workers), Path(out_dir), "report", workers)

@@ -22,6 +22,7 @@ from pathlib import Path
 
 import jinja2
 
+from reports import pdf_parts
 from reports.document import BulletList, Document, Figure, Section, Table
 
 PDF_HELP = "apt-get install libpango-1.0-0 libpangoft2-1.0-0 libharfbuzz-subset0 fonts-dejavu-core"
@@ -76,8 +77,10 @@ def render_html(doc: Document) -> str:
     return env.get_template("document.html").render(doc=doc, toc=toc)
 
 
-def write_pdf(html: str, pdf_path: Path, base_dir: Path) -> Path | None:
-    """The HTML laid out by WeasyPrint; None (and the reason on stderr) if WeasyPrint cannot load."""
+def write_pdf(html: str, pdf_path: Path, base_dir: Path, workers: int = 1) -> Path | None:
+    """The HTML laid out by WeasyPrint; None (and the reason on stderr) if WeasyPrint cannot load.
+    ``workers`` > 1: laid out in pieces by that many processes and joined (reports.pdf_parts: the same
+    pages, outline, links and destinations), the whole document at once where it cannot be split."""
     try:
         import weasyprint
     except (ImportError, OSError) as exc:  # OSError: Pango missing
@@ -89,7 +92,10 @@ def write_pdf(html: str, pdf_path: Path, base_dir: Path) -> Path | None:
     with tempfile.TemporaryDirectory(prefix="vvroll-figures-") as figures:
         # the figures as files: WeasyPrint then parses ~1 MB of HTML instead of ~13 MB of base64
         # (about 0.6 s of a 17-s PDF); the PDF is the same
-        weasyprint.HTML(string=images_to_files(html, Path(figures)), base_url=str(base_dir)).write_pdf(str(pdf_path))
+        html = images_to_files(html, Path(figures))
+        if workers > 1 and pdf_parts.write_pdf_parts(html, pdf_path, str(base_dir), workers):
+            return pdf_path
+        weasyprint.HTML(string=html, base_url=str(base_dir)).write_pdf(str(pdf_path))
     return pdf_path
 
 
@@ -111,11 +117,12 @@ def images_to_files(html: str, folder: Path) -> str:
     return _DATA_PNG.sub(to_file, html)
 
 
-def render_document(doc: Document, out_dir: Path, stem: str = "report") -> tuple[Path, Path | None]:
-    """Write <stem>.html and <stem>.pdf (same content) into out_dir; return their paths."""
+def render_document(doc: Document, out_dir: Path, stem: str = "report", workers: int = 1) -> tuple[Path, Path | None]:
+    """Write <stem>.html and <stem>.pdf (same content) into out_dir; return their paths. ``workers``:
+    processes laying the PDF out (the HTML does not depend on it)."""
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     html = render_html(doc)
     html_path = out_dir / f"{stem}.html"
     html_path.write_text(html, encoding="utf-8")
-    return html_path, write_pdf(html, out_dir / f"{stem}.pdf", out_dir)
+    return html_path, write_pdf(html, out_dir / f"{stem}.pdf", out_dir, workers)

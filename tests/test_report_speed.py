@@ -4,6 +4,7 @@ import base64
 import io
 
 import numpy as np
+import pytest
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from PIL import Image
@@ -43,3 +44,72 @@ def test_a_figure_after_tight_layout_is_drawn_once_and_its_pixels_do_not_change(
     got = _pixels(plots.png_b64(fig))
     assert len(draws) == 1  # matplotlib alone draws twice (a disabled pre-draw for the layout engine)
     assert got.shape == reference.shape and int(np.abs(got.astype(int) - reference).max()) == 0
+
+
+def _document():
+    from reports.document import Cell, Document, Figure as DocFigure, Section, Table
+    fig = _figure()
+    png = plots.png_b64(fig)
+    sections = []
+    for k in range(4):  # four top-level sections for two processes: one process lays out several
+        sub = [Section(f"Part {k}.{j}", [f"Text of part {k}.{j}. " * 30,
+                                        Table(["a", "b"], [[Cell(f"{k}.{i}", num=True), "x" * (i % 7)]
+                                                           for i in range(12 * (k + 1))], f"Table of {k}.{j}"),
+                                        DocFigure(png, f"A figure in {k}.{j}")]) for j in range(k + 1)]
+        sections.append(Section(f"Section {k}", [f"Intro {k}"] + sub))
+    return Document("PDF parts test", ["An intro."], [], sections, "GENERATED")
+
+
+def _pdf_facts(path):
+    from pypdf import PdfReader
+    r = PdfReader(str(path))
+    outline = []
+
+    def walk(items, depth):
+        for it in items:
+            if isinstance(it, list):
+                walk(it, depth + 1)
+            else:
+                outline.append((depth, it.title, r.get_destination_page_number(it), round(float(it.top), 1)))
+    walk(r.outline, 0)
+    dests = {k: (r.get_destination_page_number(v), round(float(v.left), 1), round(float(v.top), 1))
+             for k, v in r.named_destinations.items()}
+    links = [(i, tuple(round(float(v), 1) for v in a.get_object()["/Rect"]), str(a.get_object().get("/Dest")))
+             for i, p in enumerate(r.pages) for a in p.get("/Annots") or []]
+    return [p.extract_text() for p in r.pages], outline, dests, links
+
+
+def test_the_pdf_laid_out_in_pieces_is_the_pdf_laid_out_whole(tmp_path):
+    import shutil
+    import subprocess
+    pytest.importorskip("weasyprint")
+    from reports.render import render_document
+    _, whole = render_document(_document(), tmp_path / "whole", workers=1)
+    _, parts = render_document(_document(), tmp_path / "parts", workers=2)
+    if whole is None:
+        pytest.skip("WeasyPrint cannot run here")
+    a, b = _pdf_facts(whole), _pdf_facts(parts)
+    texts = a[0]
+    assert len(texts) >= 8 and any("page 3 of" in t for t in texts)  # several pages, footers, contents numbers
+    assert a[0] == b[0]  # every page's text: footers "page X of Y", the contents' page numbers
+    assert a[1] == b[1] and len(a[1]) >= 15  # outline: titles, nesting, pages, positions
+    assert a[2] == b[2] and len(a[2]) >= 15  # named destinations
+    assert a[3] == b[3] and len(a[3]) >= 15  # links (the contents' entries into the other pieces)
+    if shutil.which("pdftoppm"):
+        for name, pdf in (("w", whole), ("p", parts)):
+            subprocess.run(["pdftoppm", "-r", "40", "-png", str(pdf), str(tmp_path / name)], check=True)
+        pages = sorted(tmp_path.glob("w-*.png"))
+        assert len(pages) == len(texts)
+        for page in pages:
+            x = np.asarray(Image.open(page).convert("RGB"), int)
+            y = np.asarray(Image.open(tmp_path / page.name.replace("w-", "p-")).convert("RGB"), int)
+            assert x.shape == y.shape and int(np.abs(x - y).max()) == 0, page.name
+
+
+def test_a_document_without_top_level_sections_is_not_split():
+    from reports import pdf_parts
+    assert pdf_parts.split("<html><head></head><body><p>only text</p></body></html>") is None
+    head, front, secs, tail = pdf_parts.split('<html><head></head><body><h1>t</h1><section id="a"><section id="b">'
+                                              '</section></section><section id="c"></section></body></html>')
+    assert front == "<h1>t</h1>" and [s[:16] for s in secs] == ['<section id="a">', '<section id="c">']
+    assert pdf_parts._bins(["x" * 10, "y" * 1000, "z" * 20], 2) == [[1], [0, 2]]

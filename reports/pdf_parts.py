@@ -1,0 +1,231 @@
+"""The report's PDF laid out in pieces by parallel processes, then joined (pypdf): the same pages.
+
+Why pieces are exact: every top-level section starts a new page (the template's ``h2 { break-before:
+page }``), so laying a top-level section out alone gives the same pages as laying it out inside the
+whole document. What the pieces cannot know, the join puts back:
+
+- the running footer ("page X of Y", the title): each piece is laid out without it; one more WeasyPrint
+  document of N empty pages with the template's own ``@page`` rules draws the N footers, and each is
+  laid over its page as a form XObject (the page's own drawing untouched, wrapped in q/Q);
+- the table of contents' page numbers (``target-counter(attr(href), page)``): the front piece (title,
+  banner, contents) is laid out last, with each entry's number written in (``attr(data-page)`` in
+  place of the target-counter; a first layout with placeholders gives its own page count);
+- links to another piece: a piece keeps them (WeasyPrint drops a link whose anchor it does not
+  have, so the piece gets a stand-in anchor) and the joined file's named destinations (``/Dests``,
+  what the links name) are rebuilt from every piece's real anchors;
+- the outline (bookmarks): rebuilt from every piece's headings with WeasyPrint's own tree builder.
+
+Sections go to ``workers`` processes longest first (reports.pool), several sections per process
+when there are more sections than processes (a process lays its sections out as one document; their
+pages are taken back apart at each section's first page). ``write_pdf_parts`` returns None when the
+document has no top-level sections to split, or when a check fails (the front piece's page count
+moved); the caller then lays the document out whole.
+"""
+
+from __future__ import annotations
+
+import io
+import re
+from types import SimpleNamespace
+
+from reports import pool
+
+PX_TO_PT = 0.75  # WeasyPrint: 72 PDF points per 96 CSS pixels
+NO_FOOTER = "<style>@page { @bottom-right { content: none } @bottom-left { content: none } }</style>"
+TOC_NUMBERS = '<style>@media print { nav.toc a::after { content: leader(".") " " attr(data-page); } }</style>'
+_TOC_LINK = re.compile(r'(<nav class="toc">.*?</nav>)', re.S)
+_HREF = re.compile(r'<a href="#([^"]+)">')
+_IMG = re.compile(r"<img\b")
+
+
+def split(html: str) -> tuple[str, str, list[str], str] | None:
+    """(head up to <body>, front matter, [top-level <section> ...], tail) or None without sections."""
+    body = html.find("<body>")
+    end = html.rfind("</body>")
+    if body < 0 or end < 0:
+        return None
+    body += len("<body>")
+    depth, starts, ends = 0, [], []
+    for m in re.finditer(r"<section\b|</section>", html[body:end]):
+        if m.group() == "</section>":
+            depth -= 1
+            if depth == 0:
+                ends.append(body + m.end())
+        else:
+            if depth == 0:
+                starts.append(body + m.start())
+            depth += 1
+    if not starts or len(starts) != len(ends) or html[ends[-1]:end].strip():
+        return None
+    gaps = [html[e:s] for e, s in zip(ends, starts[1:])]
+    if any(g.strip() for g in gaps):  # something between sections: not ours to split
+        return None
+    return html[:body], html[body:starts[0]], [html[s:e] for s, e in zip(starts, ends)], html[end:]
+
+
+def _with_style(head: str, *styles: str) -> str:
+    i = head.rfind("</head>")
+    return head[:i] + "".join(styles) + head[i:]
+
+
+def _cost(section: str) -> float:
+    """Layout effort, estimated: characters of markup (images are file links here) plus a figure's worth."""
+    return len(section) + 20000.0 * len(_IMG.findall(section))
+
+
+def _bins(sections: list[str], workers: int) -> list[list[int]]:
+    """Sections to processes, longest first onto the least loaded; each bin in document order."""
+    loads = [[0.0, []] for _ in range(min(workers, len(sections)))]
+    for i in sorted(range(len(sections)), key=lambda i: -_cost(sections[i])):
+        least = min(loads, key=lambda b: b[0])
+        least[0] += _cost(sections[i])
+        least[1].append(i)
+    return [sorted(b[1]) for b in loads if b[1]]
+
+
+def _render(html: str, base_url: str):
+    import weasyprint
+    return weasyprint.HTML(string=html, base_url=base_url).render()
+
+
+def _piece(doc, with_pdf: bool = True) -> dict:
+    """A laid-out piece as plain data: its PDF, page heights, anchors and headings (CSS px)."""
+    own = {name for page in doc.pages for name in page.anchors}
+    missing = {target for page in doc.pages for kind, target, _, _ in page.links
+               if kind == "internal" and target not in own}
+    out = {"pages": len(doc.pages), "heights": [page.height for page in doc.pages],
+           "anchors": [[(name, xy[0], xy[1]) for name, xy in page.anchors.items()] for page in doc.pages],
+           "bookmarks": [list(page.bookmarks) for page in doc.pages]}
+    if with_pdf:
+        if missing:  # stand-ins so the links are written; the joined file points them at the real anchors
+            doc.pages[0].anchors.update({name: (0, 0, 0, 0) for name in missing})
+        out["pdf"] = doc.write_pdf()
+    return out
+
+
+def _lay_out(state: dict, key):
+    kind, index = key
+    if kind == "front":  # first pass: the front piece's page count, numbers not yet known
+        return _piece(_render(state["front"]("000"), state["base_url"]), with_pdf=False)["pages"]
+    return _piece(_render(state["bins"][index], state["base_url"]))
+
+
+def _front(head: str, front: str, tail: str, pages: dict[str, int]):
+    """The front piece's HTML with the contents' page numbers written in (placeholder when unknown)."""
+    def html(placeholder: str | None = None) -> str:
+        def number(m):
+            return f'{m.group(0)[:-1]} data-page="{placeholder or pages.get(m.group(1), "")}">'
+        with_numbers = _TOC_LINK.sub(lambda m: _HREF.sub(number, m.group(1)), front)
+        return _with_style(head, NO_FOOTER, TOC_NUMBERS) + with_numbers + tail
+    return html
+
+
+def write_pdf_parts(html: str, pdf_path, base_url: str, workers: int) -> bool:
+    """Lay ``html`` out in parallel pieces and write the joined PDF; False (nothing written) when the
+    document cannot be split or a check fails."""
+    parts = split(html)
+    if parts is None:
+        return False
+    head, front, sections, tail = parts
+    bins = _bins(sections, workers)
+    state = {"base_url": base_url, "front": _front(head, front, tail, {}),
+             "bins": [_with_style(head, NO_FOOTER) + "".join(sections[i] for i in b) + tail for b in bins]}
+    keys = [("bin", k) for k in range(len(bins))] + [("front", None)]
+    cost = {("bin", k): sum(_cost(sections[i]) for i in b) for k, b in enumerate(bins)}
+    results = pool.run_ordered(_lay_out, keys, state, workers, cost=lambda key: cost.get(key, 0.0))
+    pieces, front_pages = results[:-1], results[-1]
+    ids = [re.match(r'<section id="([^"]*)"', s).group(1) for s in sections]
+    # (bin, first page, last page + 1) of every section, in document order
+    where = {}
+    for k, b in enumerate(bins):
+        firsts = []
+        for i in b:
+            page = next((p for p, anchors in enumerate(pieces[k]["anchors"]) if any(a[0] == ids[i] for a in anchors)),
+                        None)
+            if page is None:
+                return False
+            firsts.append(page)
+        for n, i in enumerate(b):
+            where[i] = (k, firsts[n], firsts[n + 1] if n + 1 < len(b) else pieces[k]["pages"])
+    order = [(k, p) for i in range(len(sections)) for k, first, stop in [where[i]] for p in range(first, stop)]
+    page_no = {kp: front_pages + n for n, kp in enumerate(order)}  # 0-based in the joined file
+    anchor_at = {}
+    for k, p in order:
+        for name, x, y in pieces[k]["anchors"][p]:
+            anchor_at.setdefault(name, (page_no[(k, p)], x, y, pieces[k]["heights"][p]))
+    front_doc = _render(_front(head, front, tail, {n: a[0] + 1 for n, a in anchor_at.items()})(),
+                        base_url)
+    if len(front_doc.pages) != front_pages:
+        return False
+    front_piece = _piece(front_doc)
+    for p in range(front_pages):
+        for name, x, y in front_piece["anchors"][p]:
+            anchor_at.setdefault(name, (p, x, y, front_piece["heights"][p]))
+    total = front_pages + len(order)
+    stamps = _render(head + "<div></div>" + '<div style="break-before: page"></div>' * (total - 1) + tail, base_url)
+    if len(stamps.pages) != total:
+        return False
+    _join(pdf_path, front_piece, pieces, order, anchor_at, stamps.write_pdf())
+    return True
+
+
+def _join(pdf_path, front_piece: dict, pieces: list[dict], order: list, anchor_at: dict, stamps_pdf: bytes):
+    import weasyprint
+    from pypdf import PdfReader, PdfWriter
+    from pypdf.generic import (ArrayObject, DecodedStreamObject, DictionaryObject, FloatObject, NameObject,
+                               NumberObject, TextStringObject)
+    from pypdf.generic import Fit
+
+    writer = PdfWriter()
+    front_reader = PdfReader(io.BytesIO(front_piece["pdf"]))
+    readers = [PdfReader(io.BytesIO(piece["pdf"])) for piece in pieces]
+    for page in front_reader.pages:
+        writer.add_page(page)
+    for k, p in order:
+        writer.add_page(readers[k].pages[p])
+    # the footers: each stamp page as a form XObject drawn over its page
+    stamps = PdfReader(io.BytesIO(stamps_pdf))
+    for n, (page, stamp) in enumerate(zip(writer.pages, stamps.pages)):
+        form = DecodedStreamObject()
+        form.set_data(stamp.get_contents().get_data())
+        form.update({NameObject("/Type"): NameObject("/XObject"), NameObject("/Subtype"): NameObject("/Form"),
+                     NameObject("/BBox"): ArrayObject(FloatObject(v) for v in stamp.mediabox),
+                     NameObject("/Resources"): stamp["/Resources"].clone(writer)})
+        form = form.flate_encode()
+        name = NameObject(f"/vvrollFooter{n}")
+        resources = page["/Resources"].get_object()
+        if "/XObject" not in resources:
+            resources[NameObject("/XObject")] = DictionaryObject()
+        resources["/XObject"].get_object()[name] = writer._add_object(form)
+        contents = page.get("/Contents")
+        streams = list(contents.get_object()) if isinstance(contents.get_object(), ArrayObject) else [contents]
+        before, after = DecodedStreamObject(), DecodedStreamObject()
+        before.set_data(b"q\n")
+        after.set_data(f"\nQ\nq {name} Do Q\n".encode())
+        page[NameObject("/Contents")] = ArrayObject([writer._add_object(before), *streams, writer._add_object(after)])
+    # named destinations: every anchor once (its first appearance), as WeasyPrint writes them
+    names = ArrayObject()
+    for name in sorted(anchor_at):
+        page, x, y, height = anchor_at[name]
+        names += [TextStringObject(name), ArrayObject([writer.pages[page].indirect_reference, NameObject("/XYZ"),
+                                                       FloatObject(x * PX_TO_PT), FloatObject((height - y) * PX_TO_PT),
+                                                       NumberObject(0)])]
+    root = writer._root_object
+    root[NameObject("/Names")] = DictionaryObject({NameObject("/Dests"): DictionaryObject(
+        {NameObject("/Names"): names})})
+    # the outline, nested by WeasyPrint's own rule over the pages' headings in document order
+    sources = [(front_piece, p) for p in range(front_piece["pages"])] + [(pieces[k], p) for k, p in order]
+    fake = SimpleNamespace(pages=[SimpleNamespace(bookmarks=piece["bookmarks"][p], height=piece["heights"][p])
+                                  for piece, p in sources])
+    tree = weasyprint.Document.make_bookmark_tree(fake, scale=PX_TO_PT, transform_pages=True)
+
+    def outline(items, parent):
+        for title, (page, x, y), children, state in items:
+            item = writer.add_outline_item(title=title, page_number=page, parent=parent, fit=Fit.xyz(x, y, 0),
+                                           is_open=state != "closed")
+            outline(children, item)
+    outline(tree, None)
+    info = front_reader.metadata or {}
+    writer.add_metadata({k: v for k, v in info.items() if k in ("/Title", "/Producer", "/Author", "/Creator")})
+    with open(pdf_path, "wb") as fh:
+        writer.write(fh)
