@@ -14,8 +14,11 @@ it the HTML is still written and the PDF is skipped with the reason on stderr.
 from __future__ import annotations
 
 import base64
+import contextlib
+import io
 import logging
 import re
+import struct
 import sys
 import tempfile
 from pathlib import Path
@@ -93,10 +96,52 @@ def write_pdf(html: str, pdf_path: Path, base_dir: Path, workers: int = 1) -> Pa
         # the figures as files: WeasyPrint then parses ~1 MB of HTML instead of ~13 MB of base64
         # (about 0.6 s of a 17-s PDF); the PDF is the same
         html = images_to_files(html, Path(figures))
-        if workers > 1 and pdf_parts.write_pdf_parts(html, pdf_path, str(base_dir), workers):
-            return pdf_path
-        weasyprint.HTML(string=html, base_url=str(base_dir)).write_pdf(str(pdf_path))
+        with png_data_reused():
+            if workers > 1 and pdf_parts.write_pdf_parts(html, pdf_path, str(base_dir), workers):
+                return pdf_path
+            weasyprint.HTML(string=html, base_url=str(base_dir)).write_pdf(str(pdf_path))
     return pdf_path
+
+
+@contextlib.contextmanager
+def png_data_reused():
+    """WeasyPrint (70) embeds a PNG by decoding it and compressing it again with Pillow, only to keep the
+    IDAT data (a PDF FlateDecode stream with PNG predictors is exactly that data). Within this context an
+    8-bit RGB non-interlaced PNG's IDAT data is taken from the file as it is: the same pixels, and for the
+    report's figures (written by the same Pillow with the same defaults) the same bytes, without
+    compressing 120 figures again (~2.5 s of a PDF). Anything else, or another WeasyPrint, goes through
+    WeasyPrint's own path."""
+    from weasyprint.images import RasterImage
+    original = RasterImage.__dict__.get("_get_png_data")
+    if not isinstance(original, staticmethod):
+        yield
+        return
+
+    def get_png_data(pillow_image):
+        data = _idat_of_rgb8_png(pillow_image)
+        return original.__func__(pillow_image) if data is None else data
+    RasterImage._get_png_data = staticmethod(get_png_data)
+    try:
+        yield
+    finally:
+        RasterImage._get_png_data = original
+
+
+def _idat_of_rgb8_png(pillow_image) -> bytes | None:
+    """The IDAT data of an unread Pillow PNG image from memory if it is 8-bit RGB, not interlaced."""
+    fp = getattr(pillow_image, "fp", None)
+    if pillow_image.format != "PNG" or not isinstance(fp, io.BytesIO):
+        return None
+    png = fp.getvalue()
+    if png[:8] != b"\x89PNG\r\n\x1a\n" or png[12:16] != b"IHDR" or png[24:29] != bytes((8, 2, 0, 0, 0)):
+        return None  # bit depth 8, colour type 2 (RGB), deflate, adaptive filter, not interlaced
+    chunks, at = [], 8
+    while at + 8 <= len(png):
+        length, kind = struct.unpack(">I", png[at:at + 4])[0], png[at + 4:at + 8]
+        if kind == b"IDAT":
+            chunks.append(png[at + 8:at + 8 + length])
+        at += 12 + length
+    return b"".join(chunks) or None
 
 
 _DATA_PNG = re.compile(r'src="data:image/png;base64,([A-Za-z0-9+/=]*)"')

@@ -113,3 +113,19 @@ def test_a_document_without_top_level_sections_is_not_split():
                                               '</section></section><section id="c"></section></body></html>')
     assert front == "<h1>t</h1>" and [s[:16] for s in secs] == ['<section id="a">', '<section id="c">']
     assert pdf_parts._bins(["x" * 10, "y" * 1000, "z" * 20], 2) == [[1], [0, 2]]
+
+
+def test_the_pdf_takes_a_figures_png_data_as_it_is_the_same_bytes_weasyprint_would_compress():
+    pytest.importorskip("weasyprint")
+    from weasyprint.images import RasterImage
+
+    from reports import render
+    png = base64.b64decode(plots.png_b64(_figure()))
+    weasyprints_own = RasterImage._get_png_data(Image.open(io.BytesIO(png)))
+    assert render._idat_of_rgb8_png(Image.open(io.BytesIO(png))) == weasyprints_own
+    with render.png_data_reused():
+        assert RasterImage._get_png_data(Image.open(io.BytesIO(png))) == weasyprints_own
+    assert RasterImage._get_png_data.__name__ == "_get_png_data"  # put back
+    rgba = io.BytesIO()
+    Image.new("RGBA", (4, 3), (1, 2, 3, 4)).save(rgba, format="png")
+    assert render._idat_of_rgb8_png(Image.open(io.BytesIO(rgba.getvalue()))) is None  # WeasyPrint's own path
