@@ -31,11 +31,11 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.linalg.lapack import dpotrf, dpotrs
 
+from controller import terminal
 from controller.design_model import N_ACT, N_FAST, N_XI, DiscreteModel
 from controller.linearization import Linearization
 from controller.riccati import horizon, warm_up
 from controller.settings import ControllerSettings
-from controller import terminal
 from controller.terminal import dare_doubling, equilibrium, infinite_horizon_problem
 
 TRACKED_ROWS = (0, 3, 4)  # P, alpha, beta in xi
