@@ -2,7 +2,8 @@
 
 Prints, per controller step, median / p95 / p99 / max of linearize (incl. prefilters and
 discretization), LQ, limiter and total wall time in ms (then the same roll flown with
-failure_knowledge = "identified": the on-line estimator's and its guard's time), the step's CPU time on this thread
+failure_knowledge = "identified": the on-line estimator's and its guard's time; and with
+terminal_cost = "dare": the LQ stage with its per-step DARE), the step's CPU time on this thread
 (user + system; wall time above it is time the thread spent off the CPU: another process
 or thread had the core), how many steps needed the LP and the LP solve time when active.
 Speed is measured here, never asserted in tests.
@@ -52,17 +53,21 @@ def _setup():
     return s, trim, src
 
 
-def measure(repeats: int = 3, ready=None, failure_knowledge: str | None = None) -> dict:
+def measure(repeats: int = 3, ready=None, failure_knowledge: str | None = None,
+            terminal_cost: str | None = None) -> dict:
     """Fly the roll ``repeats`` times; raw per-step samples (ms) by stage, CPU, LP-active solves.
     ``ready`` is called once the set-up (trim, derivatives, CVXPY compilation) is done.
     ``failure_knowledge``: override the scenario's (e.g. "identified"; the estimator's stages are
-    then sampled too: "identify" every step, "guard" on the steps it runs)."""
+    then sampled too: "identify" every step, "guard" on the steps it runs). ``terminal_cost``:
+    override the scenario's ("dare": the per-step DARE terminal weight, beyond the paper)."""
     s, trim, src = _setup()
     samples = {k: [] for k in STAGES}
     samples.update(cpu=[], lp_solve=[], lp_stage=[], identify=[], guard=[])
     settings = controller_settings(s)
     if failure_knowledge:
         settings = dataclasses.replace(settings, failure_knowledge=failure_knowledge)
+    if terminal_cost:
+        settings = dataclasses.replace(settings, terminal_cost=terminal_cost)
     controllers = [RecedingHorizonController(settings, src) for _ in range(repeats)]
     if ready:
         ready()
@@ -141,6 +146,7 @@ def run_bench(repeats: int = 3) -> dict:
                          f"{stats['steps'] // repeats} controller steps ({platform.processor() or platform.machine()}, "
                          f"python {platform.python_version()}; BLAS: {blas_description()})")
     print_identification(repeats)
+    print_terminal_cost(repeats)
     return stats
 
 
@@ -151,6 +157,16 @@ def print_identification(repeats: int) -> dict:
     print(f"with failure_knowledge = identified ({stats['steps'] // repeats} steps x {repeats}):")
     for key, what in (("identify", "estimator, every step (target <= 0.05 ms)"),
                       ("guard", f"guard, on the {stats['guard_steps']} steps it ran"), ("total", "whole step")):
+        print(f"{key:12s} " + " ".join(f"{x:10.3f}" for x in stats[key]) + f"   <- {what}")
+    return stats
+
+
+def print_terminal_cost(repeats: int) -> dict:
+    """The same roll with terminal_cost = "dare": the LQ stage then solves the design model's DARE
+    (controller.terminal) every step, then the horizon; and the whole step."""
+    stats = summarize(measure(repeats, terminal_cost="dare"))
+    print(f"with terminal_cost = dare ({stats['steps'] // repeats} steps x {repeats}):")
+    for key, what in (("lq", "DARE terminal weight + horizon"), ("total", "whole step")):
         print(f"{key:12s} " + " ".join(f"{x:10.3f}" for x in stats[key]) + f"   <- {what}")
     return stats
 
