@@ -25,7 +25,9 @@ moved); the caller then lays the document out whole.
 from __future__ import annotations
 
 import io
+import os
 import re
+import time
 from types import SimpleNamespace
 
 from reports import pool
@@ -88,84 +90,114 @@ def _render(html: str, base_url: str):
     return weasyprint.HTML(string=html, base_url=base_url).render()
 
 
-def _piece(doc, with_pdf: bool = True) -> dict:
-    """A laid-out piece as plain data: its PDF, page heights, anchors and headings (CSS px)."""
+def _facts(doc) -> dict:
+    """A laid-out piece as plain data: page count and heights, anchors and headings (CSS px)."""
+    return {"pages": len(doc.pages), "heights": [page.height for page in doc.pages],
+            "anchors": [[(name, xy[0], xy[1]) for name, xy in page.anchors.items()] for page in doc.pages],
+            "bookmarks": [list(page.bookmarks) for page in doc.pages]}
+
+
+def _pdf(doc) -> bytes:
     own = {name for page in doc.pages for name in page.anchors}
     missing = {target for page in doc.pages for kind, target, _, _ in page.links
                if kind == "internal" and target not in own}
-    out = {"pages": len(doc.pages), "heights": [page.height for page in doc.pages],
-           "anchors": [[(name, xy[0], xy[1]) for name, xy in page.anchors.items()] for page in doc.pages],
-           "bookmarks": [list(page.bookmarks) for page in doc.pages]}
-    if with_pdf:
-        if missing:  # stand-ins so the links are written; the joined file points them at the real anchors
-            doc.pages[0].anchors.update({name: (0, 0, 0, 0) for name in missing})
-        out["pdf"] = doc.write_pdf()
-    return out
+    if missing:  # stand-ins so the links are written; the joined file points them at the real anchors
+        doc.pages[0].anchors.update({name: (0, 0, 0, 0) for name in missing})
+    return doc.write_pdf()
 
 
-def _lay_out(state: dict, key):
-    kind, index = key
-    if kind == "front":  # first pass: the front piece's page count, numbers not yet known
-        return _piece(_render(state["front"]("000"), state["base_url"]), with_pdf=False)["pages"]
-    return _piece(_render(state["bins"][index], state["base_url"]))
+def _lay_out(state: dict, key) -> dict:
+    """A worker: lay a bin out, tell the parent its facts at once (it can then lay out the front piece
+    and the footers while this process draws the PDF), then draw it."""
+    _, index = key
+    doc = _render(state["bins"][index], state["base_url"])
+    facts = _facts(doc)
+    if os.getpid() != state["parent"]:  # (a part redone in the parent after a worker died tells no one)
+        state["facts"].put((index, facts))
+    return {**facts, "pdf": _pdf(doc)}
 
 
-def _front(head: str, front: str, tail: str, pages: dict[str, int]):
+def _front(head: str, front: str, tail: str, pages: dict[str, int], placeholder: str | None = None) -> str:
     """The front piece's HTML with the contents' page numbers written in (placeholder when unknown)."""
-    def html(placeholder: str | None = None) -> str:
-        def number(m):
-            return f'{m.group(0)[:-1]} data-page="{placeholder or pages.get(m.group(1), "")}">'
-        with_numbers = _TOC_LINK.sub(lambda m: _HREF.sub(number, m.group(1)), front)
-        return _with_style(head, NO_FOOTER, TOC_NUMBERS) + with_numbers + tail
-    return html
+    def number(m):
+        return f'{m.group(0)[:-1]} data-page="{placeholder or pages.get(m.group(1), "")}">'
+    with_numbers = _TOC_LINK.sub(lambda m: _HREF.sub(number, m.group(1)), front)
+    return _with_style(head, NO_FOOTER, TOC_NUMBERS) + with_numbers + tail
 
 
-def write_pdf_parts(html: str, pdf_path, base_url: str, workers: int) -> bool:
-    """Lay ``html`` out in parallel pieces and write the joined PDF; False (nothing written) when the
-    document cannot be split or a check fails."""
-    parts = split(html)
-    if parts is None:
-        return False
-    head, front, sections, tail = parts
-    bins = _bins(sections, workers)
-    state = {"base_url": base_url, "front": _front(head, front, tail, {}),
-             "bins": [_with_style(head, NO_FOOTER) + "".join(sections[i] for i in b) + tail for b in bins]}
-    keys = [("bin", k) for k in range(len(bins))] + [("front", None)]
-    cost = {("bin", k): sum(_cost(sections[i]) for i in b) for k, b in enumerate(bins)}
-    results = pool.run_ordered(_lay_out, keys, state, workers, cost=lambda key: cost.get(key, 0.0))
-    pieces, front_pages = results[:-1], results[-1]
-    ids = [re.match(r'<section id="([^"]*)"', s).group(1) for s in sections]
-    # (bin, first page, last page + 1) of every section, in document order
-    where = {}
+def _ending(parts, ids, bins, facts: list[dict], front_pages: int, base_url: str) -> dict | None:
+    """Once every bin's layout is known: the page order, the anchors' places, the front piece (with its
+    page numbers) and the footers; None if a check fails."""
+    head, front, _, tail = parts
+    where = {}  # section -> (bin, first page, last page + 1)
     for k, b in enumerate(bins):
         firsts = []
         for i in b:
-            page = next((p for p, anchors in enumerate(pieces[k]["anchors"]) if any(a[0] == ids[i] for a in anchors)),
+            page = next((p for p, anchors in enumerate(facts[k]["anchors"]) if any(a[0] == ids[i] for a in anchors)),
                         None)
             if page is None:
-                return False
+                return None
             firsts.append(page)
         for n, i in enumerate(b):
-            where[i] = (k, firsts[n], firsts[n + 1] if n + 1 < len(b) else pieces[k]["pages"])
-    order = [(k, p) for i in range(len(sections)) for k, first, stop in [where[i]] for p in range(first, stop)]
+            where[i] = (k, firsts[n], firsts[n + 1] if n + 1 < len(b) else facts[k]["pages"])
+    order = [(k, p) for i in range(len(ids)) for k, first, stop in [where[i]] for p in range(first, stop)]
     page_no = {kp: front_pages + n for n, kp in enumerate(order)}  # 0-based in the joined file
     anchor_at = {}
     for k, p in order:
-        for name, x, y in pieces[k]["anchors"][p]:
-            anchor_at.setdefault(name, (page_no[(k, p)], x, y, pieces[k]["heights"][p]))
-    front_doc = _render(_front(head, front, tail, {n: a[0] + 1 for n, a in anchor_at.items()})(),
-                        base_url)
+        for name, x, y in facts[k]["anchors"][p]:
+            anchor_at.setdefault(name, (page_no[(k, p)], x, y, facts[k]["heights"][p]))
+    front_doc = _render(_front(head, front, tail, {n: a[0] + 1 for n, a in anchor_at.items()}), base_url)
     if len(front_doc.pages) != front_pages:
-        return False
-    front_piece = _piece(front_doc)
+        return None
+    front_piece = {**_facts(front_doc), "pdf": _pdf(front_doc)}
     for p in range(front_pages):
         for name, x, y in front_piece["anchors"][p]:
             anchor_at.setdefault(name, (p, x, y, front_piece["heights"][p]))
     total = front_pages + len(order)
     stamps = _render(head + "<div></div>" + '<div style="break-before: page"></div>' * (total - 1) + tail, base_url)
     if len(stamps.pages) != total:
+        return None
+    return {"order": order, "anchor_at": anchor_at, "front": front_piece, "stamps": stamps.write_pdf()}
+
+
+def write_pdf_parts(html: str, pdf_path, base_url: str, workers: int) -> bool:
+    """Lay ``html`` out in parallel pieces and write the joined PDF; False (nothing written) when the
+    document cannot be split or a check fails."""
+    import multiprocessing
+    import queue
+    parts = split(html)
+    if parts is None:
         return False
-    _join(pdf_path, front_piece, pieces, order, anchor_at, stamps.write_pdf())
+    head, front, sections, tail = parts
+    bins = _bins(sections, workers)
+    ids = [re.match(r'<section id="([^"]*)"', s).group(1) for s in sections]
+    state = {"base_url": base_url, "parent": os.getpid(), "facts": multiprocessing.get_context("fork").SimpleQueue()
+             if "fork" in multiprocessing.get_all_start_methods() else queue.SimpleQueue(),
+             "bins": [_with_style(head, NO_FOOTER) + "".join(sections[i] for i in b) + tail for b in bins]}
+    ending = {}
+
+    def meanwhile(finished):
+        """This process, while the workers lay out and draw: the front piece's page count, then, as
+        soon as every bin's layout is known, the front piece with its numbers and the footers."""
+        ending["front_pages"] = len(_render(_front(head, front, tail, {}, "000"), base_url).pages)
+        got = {}
+        while len(got) < len(bins):
+            if state["facts"].empty():
+                if finished():  # a worker died before telling: what it owes is computed after
+                    return
+                time.sleep(0.02)
+                continue
+            index, facts = state["facts"].get()
+            got[index] = facts
+        ending["plan"] = _ending(parts, ids, bins, [got[k] for k in range(len(bins))], ending["front_pages"],
+                                 base_url)
+    keys = [("bin", k) for k in range(len(bins))]
+    cost = {("bin", k): sum(_cost(sections[i]) for i in b) for k, b in enumerate(bins)}
+    pieces = pool.run_ordered(_lay_out, keys, state, workers, cost=lambda key: cost[key], meanwhile=meanwhile)
+    plan = ending["plan"] if "plan" in ending else _ending(parts, ids, bins, pieces, ending["front_pages"], base_url)
+    if plan is None:
+        return False
+    _join(pdf_path, plan["front"], pieces, plan["order"], plan["anchor_at"], plan["stamps"])
     return True
 
 

@@ -55,13 +55,19 @@ def _fork_context():
         return None
 
 
-def run_ordered(fn, keys: list, state, workers: int, cost=None) -> list:
-    """[fn(state, key) for key in keys], computed by up to ``workers`` forked processes."""
+def run_ordered(fn, keys: list, state, workers: int, cost=None, meanwhile=None) -> list:
+    """[fn(state, key) for key in keys], computed by up to ``workers`` forked processes.
+    ``meanwhile(finished)``: work for this process while the workers compute (called once, after the
+    keys are handed out; ``finished()`` says whether every key's call has ended); serially, it is
+    called after the results."""
     global _JOB
     keys = list(keys)
     ctx = _fork_context()
     if workers <= 1 or len(keys) <= 1 or ctx is None:
-        return [fn(state, k) for k in keys]
+        results = [fn(state, k) for k in keys]
+        if meanwhile:
+            meanwhile(lambda: True)
+        return results
     order = sorted(range(len(keys)), key=lambda i: -cost(keys[i])) if cost else list(range(len(keys)))
     results: dict[int, object] = {}
     _JOB = (fn, state)
@@ -69,6 +75,8 @@ def run_ordered(fn, keys: list, state, workers: int, cost=None) -> list:
     pool = ProcessPoolExecutor(max_workers=min(workers, len(keys)), mp_context=ctx, initializer=_quiet_worker)
     try:
         futures = {i: pool.submit(_call, keys[i]) for i in order}
+        if meanwhile:
+            meanwhile(lambda: all(f.done() for f in futures.values()))
         for i in order:
             try:
                 results[i] = futures[i].result()

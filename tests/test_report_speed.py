@@ -95,6 +95,13 @@ def test_the_pdf_laid_out_in_pieces_is_the_pdf_laid_out_whole(tmp_path):
     assert a[1] == b[1] and len(a[1]) >= 15  # outline: titles, nesting, pages, positions
     assert a[2] == b[2] and len(a[2]) >= 15  # named destinations
     assert a[3] == b[3] and len(a[3]) >= 15  # links (the contents' entries into the other pieces)
+    # one process: the front piece and the footers are laid out after the pieces, not meanwhile
+    from reports import pdf_parts
+    from reports.render import images_to_files, png_data_reused, render_html
+    with png_data_reused():
+        assert pdf_parts.write_pdf_parts(images_to_files(render_html(_document()), tmp_path), tmp_path / "one.pdf",
+                                         str(tmp_path), workers=1)
+    assert _pdf_facts(tmp_path / "one.pdf") == a
     if shutil.which("pdftoppm"):
         for name, pdf in (("w", whole), ("p", parts)):
             subprocess.run(["pdftoppm", "-r", "40", "-png", str(pdf), str(tmp_path / name)], check=True)
