@@ -136,3 +136,25 @@ def test_the_pdf_takes_a_figures_png_data_as_it_is_the_same_bytes_weasyprint_wou
     rgba = io.BytesIO()
     Image.new("RGBA", (4, 3), (1, 2, 3, 4)).save(rgba, format="png")
     assert render._idat_of_rgb8_png(Image.open(io.BytesIO(rgba.getvalue()))) is None  # WeasyPrint's own path
+
+
+def _slow_square(state, key):
+    import time
+    time.sleep(0.2)
+    return key * key
+
+
+def test_the_parent_works_meanwhile_and_learns_when_the_workers_are_done():
+    from reports import pool
+    seen = []
+
+    def meanwhile(finished):
+        seen.append(finished())  # just handed out: the workers are still sleeping
+        while not finished():
+            pass
+        seen.append(finished())
+    assert pool.run_ordered(_slow_square, [1, 2, 3], {}, workers=2, meanwhile=meanwhile) == [1, 4, 9]
+    assert seen == [False, True]
+    serial = []
+    assert pool.run_ordered(_slow_square, [1, 2], {}, workers=1, meanwhile=lambda f: serial.append(f())) == [1, 4]
+    assert serial == [True]
