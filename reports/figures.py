@@ -155,12 +155,11 @@ def diff_series(a, b, col: str) -> tuple[np.ndarray, np.ndarray]:
 
 
 def difference_figure(truth: dict, jsb: dict, title: str):
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
     import matplotlib
     with matplotlib.rc_context(plots.FONTS):
         fig = Figure(figsize=(10, 6.4))
-        FigureCanvasAgg(fig)
+        plots.AggCanvas(fig)
         axes = fig.subplots(3, 2, sharex=True).ravel()
         for ax, (col, label) in zip(axes, DIFF_CHANNELS):
             t, d = diff_series(truth["df"], jsb["df"], col)

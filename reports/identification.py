@@ -18,7 +18,7 @@ import pandas as pd
 from matplotlib.figure import Figure as MplFigure
 
 from reports.document import FAIL, PASS, Cell, Figure, Section, Table
-from reports.plots import escape, png_b64
+from reports.plots import AggCanvas, escape, png_b64
 from reports.sections import section_builder
 
 TOLERANCE_FRACTION = 0.10
@@ -94,6 +94,7 @@ def _fmt(v: float, digits: int = 4) -> str:
 
 def _estimate_figure(ident: pd.DataFrame, names, t_fail: float, title: str) -> Figure:
     fig = MplFigure(figsize=(8.0, 1.9 * len(names) + 0.6))
+    AggCanvas(fig)
     axes = fig.subplots(len(names), 1, sharex=True, squeeze=False)[:, 0]
     t = ident.t_s.values
     for ax, name in zip(axes, names):

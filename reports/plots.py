@@ -41,6 +41,22 @@ REF_STYLE = {"ls": (0, (6, 3)), "lw": 0.9, "alpha": 0.8}
 REF_COLORS = ("0.15", "tab:green", "tab:purple", "tab:olive", "tab:brown")  # one per distinct reference
 
 
+class AggCanvas(FigureCanvasAgg):
+    """An Agg canvas whose renderers share this process's mathtext parser: matplotlib gives every renderer
+    its own (MathTextParser caches its layouts per instance), so each figure laid out every α, β, ε and
+    δ̇ label again (~4 ms each, ~280 times in a validate report). A parse depends only on its text, dpi,
+    font and antialiasing, all in the cache's key: the pixels are the same."""
+
+    _mathtext = None
+
+    def get_renderer(self):
+        renderer = super().get_renderer()
+        if AggCanvas._mathtext is None:
+            AggCanvas._mathtext = renderer.mathtext_parser
+        renderer.mathtext_parser = AggCanvas._mathtext
+        return renderer
+
+
 def escape(text) -> str:
     """User text made literal for matplotlib: an unescaped '$' would start mathtext."""
     return str(text).replace("$", r"\$")
@@ -149,7 +165,7 @@ def overlay(series: list[Series], panels: list[Panel], title: str) -> Figure:
     """One figure, one panel per Panel, sharing the time axis; title is user text (escaped)."""
     with matplotlib.rc_context(FONTS):
         fig = Figure(figsize=(10, 0.9 + 2.2 * len(panels)))
-        FigureCanvasAgg(fig)
+        AggCanvas(fig)
         axes = fig.subplots(len(panels), 1, sharex=True, squeeze=False)[:, 0]
         onsets = failure_onsets(series)
         for ax, panel in zip(axes, panels):
@@ -175,7 +191,9 @@ def png_b64(fig: Figure, dpi: int = 100) -> str:
     alpha mask and compressing both again (~40 % of the PDF's image time). A figure with any
     transparent pixel keeps its alpha channel."""
     from PIL import Image
-    canvas = FigureCanvasAgg(fig)
+    # the figure's own Agg canvas when it has one: its renderer (and the text and mathtext layouts it
+    # cached during tight_layout) is reused instead of laid out again on a fresh canvas
+    canvas = fig.canvas if isinstance(fig.canvas, FigureCanvasAgg) else AggCanvas(fig)
     drop_spent_layout(fig)
     raw = io.BytesIO()
     fig.savefig(raw, format="rgba", dpi=dpi)

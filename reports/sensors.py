@@ -8,11 +8,10 @@ from __future__ import annotations
 
 import matplotlib
 import numpy as np
-from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure as MplFigure
 
 from reports.document import Figure, Section, Table
-from reports.plots import FONTS, PLANT_COLOR, escape, png_b64
+from reports.plots import FONTS, PLANT_COLOR, AggCanvas, escape, png_b64
 from reports.sections import section_builder
 
 # (true column, measured column, label with unit) for the error table
@@ -72,7 +71,7 @@ def _alpha_figure(runs) -> Figure | None:
     same = [r for r in runs if r["label"] == first["label"] and not r["df"].empty]
     with matplotlib.rc_context(FONTS):
         fig = MplFigure(figsize=(10, 5))
-        FigureCanvasAgg(fig)
+        AggCanvas(fig)
         axes = fig.subplots(2, 1, sharex=True)
         for ax, col, lab in ((axes[0], "alpha_stab_deg", r"$\alpha$ (deg)"), (axes[1], "beta_deg", r"$\beta$ (deg)")):
             for r in same:

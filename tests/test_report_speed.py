@@ -158,3 +158,20 @@ def test_the_parent_works_meanwhile_and_learns_when_the_workers_are_done():
     serial = []
     assert pool.run_ordered(_slow_square, [1, 2], {}, workers=1, meanwhile=lambda f: serial.append(f())) == [1, 4]
     assert serial == [True]
+
+
+def test_figures_share_one_mathtext_parser_and_keep_their_pixels():
+    def drawn(canvas_class):
+        fig = Figure(figsize=(4, 3))
+        canvas_class(fig)
+        ax = fig.subplots()
+        ax.plot([0, 1], [1, 0], label=r"$\alpha_{stab}$ (truth)")
+        ax.set_ylabel(r"$\dot\delta_e$ (rad/s)")
+        ax.legend()
+        fig.tight_layout()
+        return fig, _pixels(plots.png_b64(fig))
+    (a, own), (b, shared), (c, again) = drawn(FigureCanvasAgg), drawn(plots.AggCanvas), drawn(plots.AggCanvas)
+    assert b.canvas.get_renderer().mathtext_parser is c.canvas.get_renderer().mathtext_parser
+    assert a.canvas.get_renderer().mathtext_parser is not b.canvas.get_renderer().mathtext_parser
+    assert own.shape == shared.shape == again.shape
+    assert int(np.abs(own.astype(int) - shared).max()) == 0 and int(np.abs(own.astype(int) - again).max()) == 0
