@@ -240,7 +240,19 @@ def _silence_stdout() -> None:
         pass
 
 
+def console_main() -> int:
+    """The `vvroll` command: main(), then the heap frozen (gc.freeze) for the interpreter's exit. The
+    process is ending: its last full garbage collection (over WeasyPrint's, pypdf's, CVXPY's objects
+    and the runs' tables) freed nothing the operating system does not, and was ~0.65 s of the end of
+    `validate`. Every file is closed by then (stdout and stderr are flushed by the interpreter); an
+    in-process caller of main() keeps its collector."""
+    import gc
+    rc = main()
+    gc.freeze()
+    return rc
+
+
 if __name__ == "__main__":
     # run the module's imported copy, so UserError raised by harness.commands is the class caught here
-    from harness.cli import main as _main
-    sys.exit(_main())
+    from harness.cli import console_main as _console_main
+    sys.exit(_console_main())

@@ -175,3 +175,16 @@ def test_figures_share_one_mathtext_parser_and_keep_their_pixels():
     assert a.canvas.get_renderer().mathtext_parser is not b.canvas.get_renderer().mathtext_parser
     assert own.shape == shared.shape == again.shape
     assert int(np.abs(own.astype(int) - shared).max()) == 0 and int(np.abs(own.astype(int) - again).max()) == 0
+
+
+def test_the_command_exits_with_main_s_status_and_its_whole_output_after_freezing_the_heap(tmp_path):
+    import subprocess
+    import sys
+    from pathlib import Path
+    root = Path(__file__).resolve().parents[1]
+    env = {"PYTHONPATH": str(root), "OPENBLAS_NUM_THREADS": "1", "PATH": "/usr/bin:/bin"}
+    ok = subprocess.run([sys.executable, "-m", "harness.cli", "list"], capture_output=True, text=True, env=env)
+    assert ok.returncode == 0 and "vv-roll-rudder-failure" in ok.stdout and ok.stdout.endswith("\n")
+    bad = subprocess.run([sys.executable, "-m", "harness.cli", "fly", str(tmp_path / "missing.toml")],
+                         capture_output=True, text=True, env=env)
+    assert bad.returncode == 2 and len(bad.stderr.strip().splitlines()) == 1
