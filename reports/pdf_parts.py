@@ -18,8 +18,9 @@ whole document. What the pieces cannot know, the join puts back:
 Sections go to ``workers`` processes longest first (reports.pool), several sections per process
 when there are more sections than processes (a process lays its sections out as one document; their
 pages are taken back apart at each section's first page). ``write_pdf_parts`` returns None when the
-document has no top-level sections to split, or when a check fails (the front piece's page count
-moved); the caller then lays the document out whole.
+document has no top-level sections to split, when a check fails (the front piece's page count
+moved) or with a WeasyPrint older than the one this was checked against (70); the caller then lays the
+document out whole. Needs pypdf (a dependency).
 """
 
 from __future__ import annotations
@@ -165,6 +166,9 @@ def write_pdf_parts(html: str, pdf_path, base_url: str, workers: int) -> bool:
     document cannot be split or a check fails."""
     import multiprocessing
     import queue
+    import weasyprint
+    if int(weasyprint.__version__.split(".")[0]) < 70:  # the Page/Document API used here, as checked
+        return False
     parts = split(html)
     if parts is None:
         return False
