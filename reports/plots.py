@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import base64
 import io
+import os
 from dataclasses import dataclass, field
 
 import matplotlib
@@ -55,6 +56,18 @@ class AggCanvas(FigureCanvasAgg):
             AggCanvas._mathtext = renderer.mathtext_parser
         renderer.mathtext_parser = AggCanvas._mathtext
         return renderer
+
+    @classmethod
+    def _forget_parser(cls) -> None:
+        cls._mathtext = None
+
+
+# A forked process (the report's figure workers) starts its own parser: the cached layouts hold FreeType
+# fonts (FT2Font), which cannot be used across a fork (they share the parent's FreeType library; two
+# workers drawing with them at once failed with "FT_Load_Glyph ... too many hints"). matplotlib empties
+# its own font cache on fork for the same reason (font_manager).
+if hasattr(os, "register_at_fork"):
+    os.register_at_fork(after_in_child=AggCanvas._forget_parser)
 
 
 def escape(text) -> str:

@@ -188,3 +188,17 @@ def test_the_command_exits_with_main_s_status_and_its_whole_output_after_freezin
     bad = subprocess.run([sys.executable, "-m", "harness.cli", "fly", str(tmp_path / "missing.toml")],
                          capture_output=True, text=True, env=env)
     assert bad.returncode == 2 and len(bad.stderr.strip().splitlines()) == 1
+
+
+def _parser_in_child(state, key):
+    return plots.AggCanvas._mathtext is None
+
+
+def test_a_forked_figure_worker_starts_its_own_mathtext_parser():
+    from reports import pool
+    fig = Figure(figsize=(2, 2))
+    plots.AggCanvas(fig)
+    fig.subplots().set_ylabel(r"$\alpha$")
+    plots.png_b64(fig)  # this process's parser now holds laid-out glyphs (FreeType fonts)
+    assert plots.AggCanvas._mathtext is not None
+    assert pool.run_ordered(_parser_in_child, [1, 2], {}, workers=2) == [True, True]
