@@ -97,10 +97,22 @@ def write_pdf(html: str, pdf_path: Path, base_dir: Path, workers: int = 1) -> Pa
         # (about 0.6 s of a 17-s PDF); the PDF is the same
         html = images_to_files(html, Path(figures))
         with png_data_reused():
-            if workers > 1 and pdf_parts.write_pdf_parts(html, pdf_path, str(base_dir), workers):
+            if workers > 1 and _pdf_in_pieces(html, pdf_path, base_dir, workers):
                 return pdf_path
             weasyprint.HTML(string=html, base_url=str(base_dir)).write_pdf(str(pdf_path))
     return pdf_path
+
+
+def _pdf_in_pieces(html: str, pdf_path: Path, base_dir: Path, workers: int) -> bool:
+    """reports.pdf_parts, or False (the caller lays the document out whole) when the pieces cannot be
+    laid out or joined: the join uses pypdf's and WeasyPrint's object model, which a newer release may
+    change; the PDF is then still written, the whole-document way, and stderr says why."""
+    try:
+        return pdf_parts.write_pdf_parts(html, pdf_path, str(base_dir), workers)
+    except Exception as exc:  # noqa: BLE001 - any failure of the faster path falls back to the reference one
+        print(f"report: PDF pieces not joined ({type(exc).__name__}: {exc}); laying the PDF out whole",
+              file=sys.stderr)
+        return False
 
 
 @contextlib.contextmanager

@@ -113,6 +113,23 @@ def test_the_pdf_laid_out_in_pieces_is_the_pdf_laid_out_whole(tmp_path):
             assert x.shape == y.shape and int(np.abs(x - y).max()) == 0, page.name
 
 
+def test_a_join_that_fails_falls_back_to_the_whole_document(tmp_path, monkeypatch, capsys):
+    """A library change under the join (pypdf, WeasyPrint internals) costs the speed, not the PDF."""
+    pytest.importorskip("weasyprint")
+    from reports import pdf_parts
+    from reports.render import render_document
+
+    def broken(*args, **kwargs):
+        raise AttributeError("'PdfWriter' object has no attribute '_add_object'")
+    monkeypatch.setattr(pdf_parts, "_join", broken)
+    _, pdf = render_document(_document(), tmp_path / "r", workers=2)
+    if pdf is None:
+        pytest.skip("WeasyPrint cannot run here")
+    err = capsys.readouterr().err
+    assert "PDF pieces not joined (AttributeError" in err and "laying the PDF out whole" in err
+    assert len(_pdf_facts(pdf)[0]) >= 8  # the whole document's pages
+
+
 def test_a_document_without_top_level_sections_is_not_split():
     from reports import pdf_parts
     assert pdf_parts.split("<html><head></head><body><p>only text</p></body></html>") is None
