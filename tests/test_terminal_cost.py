@@ -2,7 +2,6 @@
 model, the receding-horizon law with it is the infinite-horizon law, and it stabilizes a case built
 to be unstable with the paper's finite horizon alone."""
 
-
 import numpy as np
 import pytest
 
