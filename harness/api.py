@@ -44,6 +44,7 @@ import pandas as pd
 
 from harness import scenario as scen
 from harness.metrics import ClaimResult
+from harness.targets import Target
 
 CONDITION_KEYS = ("mach", "altitude_ft", "bank_deg", "load_factor_g")
 OVERRIDES = CONDITION_KEYS + ("duration_s", "seed", "limiter", "terminal_cost", "failure_knowledge", "estimator",
@@ -133,6 +134,7 @@ def _claim(d) -> ClaimResult:
         return d
     kw = {k: v for k, v in d.items() if k in _CLAIM_FIELDS}
     kw["value"] = float("nan") if kw.get("value") is None else float(kw["value"])
+    kw["target"] = Target.from_dict(kw.get("target"))
     return ClaimResult(**kw)
 
 

@@ -16,6 +16,8 @@ from typing import Callable
 import numpy as np
 import pandas as pd
 
+from harness.targets import Target
+
 RATE_LIMIT_RAD_S = 1.05  # the LP bound is 1 rad/s; 5 % for the discrete prediction vs plant
 NOT_EVALUATED = "NOT EVALUATED"
 
@@ -27,7 +29,8 @@ class ClaimResult:
     (a short or interrupted run) or the claim does not apply to it (``note`` says why); then value
     is NaN and passed is False. group: "paper" (the paper's claims, this module) or "general"
     (harness.criteria). gating: whether a FAIL counts against the run (``--strict`` exits 1).
-    figure: the paper's figure for a paper claim, the category for a general criterion."""
+    figure: the paper's figure for a paper claim, the category for a general criterion.
+    target: what was judged, as the report's figures draw it (harness.targets.Target), or None."""
 
     claim_id: str
     figure: str
@@ -41,6 +44,7 @@ class ClaimResult:
     group: str = "paper"
     gating: bool = True
     note: str = ""
+    target: Target | None = None
 
 
 @dataclass(frozen=True)
@@ -186,7 +190,8 @@ CLOSED_LOOP = [
     Claim("closed_loop_stable", "analysis",
           "frozen-time closed loop: largest pole real part (pure integrators at s = 0 apart)", "1/s", "<", 0.0,
           closed_loop_max_real, table="modes"),
-    Claim("closed_loop_damped", "analysis", "frozen-time closed loop: least damping ratio", "-", ">=", MIN_DAMPING,
+    Claim("closed_loop_damped", "analysis", "frozen-time closed loop: least damping ratio (>= 0.1: ours, the paper "
+          "gives none; between MIL-F-8785C's Level 2 0.02 and Level 1 0.19)", "-", ">=", MIN_DAMPING,
           lambda m: float(np.nanmin(m.min_damping.values)), table="modes"),
 ]
 

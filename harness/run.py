@@ -276,6 +276,7 @@ def _loop(flight: _Flight, writer, progress):
     modes_every_steps = flight.modes_every_steps
     status, message = "completed", "completed"
     n_steps = int(round(scenario.duration_s / DT_S))
+    alpha_body0 = state.alpha_body_rad  # the trim's: an alpha_target in body axes is reached from it
     applied = set()
     damage_state = INTACT
     k, write_error = 0, None
@@ -290,7 +291,7 @@ def _loop(flight: _Flight, writer, progress):
                     damage_state = damage_state.with_surface(f.surface, f.fraction)
                     ctl.notify_failure(t, damage_state)
                     applied.add(i)
-            pilot = PilotCommand(*scenario.pilot(t, beta0))
+            pilot = PilotCommand(*scenario.pilot(t, beta0, alpha_body0))
             measured = sensors.measure(state) if sensors else state
             step = ctl.step(measured, pilot)
             # plain floats (math.degrees is numpy's degrees, bit for bit; a few us a step less than numpy)

@@ -3,13 +3,20 @@
 Runs of a paper manoeuvre (scenario group "paper" or "beyond the paper" with a paper claim set)
 get the paper's figure numbers (Figs. 2-6 roll, 7-9 alpha pulse, 10-12 beta pulse) and the
 paper's reference lines (the thresholds of harness.metrics' claims drawn where they apply).
-Custom runs get neither: their reference lines come from the run's own settings only (its
-limiter's rate bound, its [criteria] target_bank_deg), so a 60 deg run never shows +/-72 deg.
+Custom runs get neither: their reference lines come from the run's own settings (its limiter's
+rate bound) and its verdicts, so a 60 deg run never shows +/-72 deg.
+
+Every run's figures draw the targets its general criteria judged (metrics.json: each verdict's
+``target``, made by harness.criteria, harness.targets.Target): the band, bound or line on the panel
+of the judged signal, over the judged window, and the deadline as a vertical line, in the words of
+the verdict; a target whose signal has no panel above gets one in a last figure ("judged targets").
+Nothing here computes a target: what is drawn is what was judged.
 """
 
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import numpy as np
 
@@ -58,19 +65,50 @@ def _rate_refs(info: dict, paper: bool) -> tuple:
     return ()
 
 
-def _target_bank_refs(info: dict, series) -> tuple:
-    """The run's own bank target: [criteria] target_bank_deg, else where the prefiltered roll command
-    integrates to from the initial bank (phi0 + sum(P_prefilt) dt, as harness.criteria derives it;
-    none without a roll command)."""
-    target = (info["scenario"].get("criteria") or {}).get("target_bank_deg")
-    if target is not None:
-        return (Ref(f"target bank {float(target):g}° (this run's [criteria])", float(target)),)
-    df = next((s.df for s in series if len(s.df) > 1 and "p_prefilt_rad_s" in s.df), None)
-    if df is None or not np.any(np.abs(df.p_pilot_rad_s.values) > 1e-12):
-        return ()
-    dt_s = float(df.t_s.values[1] - df.t_s.values[0])
-    target = float(df.phi_deg.values[0]) + math.degrees(float(np.sum(df.p_prefilt_rad_s.values)) * dt_s)
-    return (Ref(f"bank target {target:+.1f}° (φ0 + ∫P_prefilt dt: the command's)", target),)
+def target_refs(target: dict) -> tuple[Ref, ...]:
+    """The reference lines of one judged target (metrics.json form of harness.targets.Target): a band
+    (value +/- tol) or a bound (value), about another column when it names one, over its window, and
+    its deadline; all under the verdict's words, so one legend entry and one colour."""
+    label, v, tol = target["label"], float(target["value"]), target.get("tol")
+    about, t0, t1 = target.get("about") or "", target.get("t0_s"), target.get("t1_s")
+    ys = (v,) if tol is None else (v + float(tol), v - float(tol))
+    refs = tuple(Ref(label, y, t0=t0, t1=t1, about=about) for y in ys)
+    if target.get("deadline_s") is not None:
+        refs += (Ref(label, t=float(target["deadline_s"])),)
+    return refs
+
+
+def run_targets(runs: list[dict], table: str = "history") -> list[dict]:
+    """The targets the runs' general criteria judged (one per label: the plants' are the command's)."""
+    out = {}
+    for r in runs:
+        for c in (r.get("metrics") or {}).get("criteria", []) or []:
+            t = c.get("target")
+            if t and t.get("table", "history") == table:
+                out.setdefault(t["label"], t)
+    return list(out.values())
+
+
+def _with_targets(panels: list[Panel], targets: list[dict]) -> list[Panel]:
+    """Each panel with the targets judged on its signal added to its reference lines."""
+    return [replace(p, refs=tuple(p.refs) + tuple(ref for t in targets if t["signal"] == p.signal[0]
+                                                   for ref in target_refs(t))) for p in panels]
+
+
+TARGET_PANELS = {"phi_deg": PHI, "p_stab_rad_s": P, "q_rad_s": Q, "r_stab_rad_s": R, "alpha_stab_deg": ALPHA,
+                 "beta_deg": BETA, **{sig[0]: (lab, sig) for lab, sig in RATES}}
+
+
+def commanded_kind(df) -> str:
+    """The figure layout of a custom run, from what its pilot commanded: "roll" (a roll, or nothing:
+    the held turn's bank, P, alpha, beta), "alpha_pulse" (alpha only) or "beta_pulse" (beta only)."""
+    if df is None or df.empty:
+        return "roll"
+    if "p_pilot_rad_s" in df and np.any(np.abs(df.p_pilot_rad_s.values) > 1e-12):
+        return "roll"
+    alpha = "alpha_pilot_deg" in df and np.any(np.abs(df.alpha_pilot_deg.values) > 1e-9)
+    beta = "beta_pilot_deg" in df and np.any(np.abs(df.beta_pilot_deg.values - df.beta_deg.values[0]) > 1e-9)
+    return "alpha_pulse" if alpha else ("beta_pulse" if beta else "roll")
 
 
 def _initial(series, col) -> float:
@@ -112,14 +150,15 @@ def _specs(kind: str, paper: bool, info: dict, series) -> list[tuple[str, str, l
                         "its rate bound, the LP limits the β command", rates)]
     bank_refs = ((Ref("paper: ±72° (level-turn bank)", 72.0), Ref("paper: ±72° (level-turn bank)", -72.0),
                   Ref("paper: passes −60° by 2.5 s", -60.0, t1=2.5), Ref("paper: passes −60° by 2.5 s", t=2.5))
-                 + _band(-72.0, 6.0, "paper: within 6° of −72° after 3 s", t0=3.0)) if pp else _target_bank_refs(info, series)
+                 + _band(-72.0, 6.0, "paper: within 6° of −72° after 3 s", t0=3.0)) if pp else ()
     return [
         ("Fig. 2", "roll rate: pilot input, prefiltered, LP-relaxed reference and P", [
             Panel(*P, commands=(("p_pilot_rad_s", "pilot"), ("p_prefilt_rad_s", "prefiltered"),
                                 ("p_ref_rad_s", "relaxed ref")),
                   refs=_band(0.0, 0.05, "paper: roll arrested, |P| ≤ 0.05 rad/s after 3 s", t0=3.0) if pp else ())]),
         ("Fig. 3", "aerodynamic angles: α and β with their LP-relaxed references — the aircraft is not unloaded", [
-            Panel(*ALPHA, commands=(("alpha_ref_deg", "relaxed ref"),),
+            Panel(*ALPHA, commands=(("alpha_pilot_deg", "pilot"), ("alpha_hq_deg", "HQ model"),
+                                    ("alpha_ref_deg", "relaxed ref")) if not pp else (("alpha_ref_deg", "relaxed ref"),),
                   refs=_band(0.0, 1.5, "paper: |α_stab| ≤ 1.5°") if pp else ()),
             Panel(*BETA, commands=(("beta_ref_deg", "relaxed ref"),),
                   refs=(Ref("paper: β0 → −β0", b0), Ref("paper: β0 → −β0", -b0)) if pp else ())]),
@@ -170,12 +209,13 @@ def margins_figure(runs: list[dict], by_case: bool, name: str, all_runs: list[di
                            "that loop is already unstable.")
 
 
-def _modes_threshold(runs: list[dict]) -> tuple:
+def _paper_damping_ref(runs: list[dict]) -> tuple:
+    """The paper group's analysis claim on damping (0.1: ours, the paper gives no number), with its basis."""
     for r in runs:
-        for c in r["metrics"].get("claims", []) + r["metrics"].get("criteria", []):
+        for c in r["metrics"].get("claims", []):
             if c.get("claim_id") == "closed_loop_damped":
-                return (Ref(f"damping threshold {c['threshold']:g} (this run's {c.get('group', 'claim')})",
-                            float(c["threshold"])),)
+                return (Ref(f"paper group: ζ ≥ {c['threshold']:g} (ours: the paper gives none; between "
+                            "MIL-F-8785C's 0.02 and 0.19)", float(c["threshold"])),)
     return ()
 
 
@@ -217,20 +257,30 @@ def scenario_figures(runs: list[dict], by_case: bool) -> list[document.Figure]:
     """The figures of one scenario's runs (one or several configurations, one or two plants)."""
     info = runs[0]["info"]
     name = runs[0]["scenario"]
-    kind = info["scenario"].get("claims") or "roll"
     paper = is_paper_run(info)
     flown = [r for r in runs if not r["df"].empty]
+    kind = info["scenario"].get("claims") if paper else commanded_kind(flown[0]["df"] if flown else None)
     series = plots.make_series(flown, by_case)
-    out = []
+    targets = run_targets(runs)
+    out, drawn = [], set()
     for fig_no, caption, panels in _specs(kind, paper, info, series):
         title, _, detail = caption.partition(": ")
+        panels = _with_targets(panels, targets)
+        drawn |= {p.signal[0] for p in panels}
         fig = plots.overlay(series, panels, f"{name}: {title}")
         if paper:
             out.append(document.Figure(plots.png_b64(fig), f"{PAPER_CAPTIONS[fig_no]}: {detail}. Thin dashed "
-                                       "lines: the paper's thresholds (harness.metrics claims).", fig_no))
+                                       "lines: the paper's thresholds (harness.metrics claims) and the targets the "
+                                       "general criteria judged.", fig_no))
         else:  # no paper expectations (after the dash) for a custom manoeuvre
             out.append(document.Figure(plots.png_b64(fig), f"{title[0].upper()}{title[1:]}: "
-                                       f"{detail.split(' — ')[0]}."))
+                                       f"{detail.split(' — ')[0]}. Dashed: the targets the criteria judged."))
+    extra = [Panel(*TARGET_PANELS[sig], refs=()) for sig in dict.fromkeys(t["signal"] for t in targets)
+             if sig not in drawn and sig in TARGET_PANELS]
+    if extra:
+        fig = plots.overlay(series, _with_targets(extra, targets), f"{name}: judged targets")
+        out.append(document.Figure(plots.png_b64(fig), "Judged targets on signals not drawn above (holds of the "
+                                   "channels not commanded): the bands the criteria judged."))
     eps = [Panel(r"$\epsilon_P$ (rad/s)", ("eps_p", r"$\epsilon_P$")),
            Panel(r"$\epsilon_\alpha$ (deg)", ("eps_alpha", r"$\epsilon_\alpha$"), scale=DEG),
            Panel(r"$\epsilon_\beta$ (deg)", ("eps_beta", r"$\epsilon_\beta$"), scale=DEG)]
@@ -239,8 +289,9 @@ def scenario_figures(runs: list[dict], by_case: bool) -> list[document.Figure]:
     with_modes = [r for r in flown if not r["modes"].empty]
     if with_modes:
         mseries = plots.make_series(with_modes, by_case, table="modes")
-        panels = [Panel("least damping ratio ζ (–)", ("min_damping", r"$\zeta_{min}$"), refs=_modes_threshold(runs)),
-                  Panel("max Re(s) (1/s)", ("max_real_s_1_s", "max Re s"), refs=(Ref("stability bound Re s = 0", 0.0),))]
+        panels = _with_targets([Panel("least damping ratio ζ (–)", ("min_damping", r"$\zeta_{min}$"),
+                                      refs=_paper_damping_ref(runs)),
+                                Panel("max Re(s) (1/s)", ("max_real_s_1_s", "max Re s"))], run_targets(runs, "modes"))
         out.append(document.Figure(plots.png_b64(plots.overlay(mseries, panels, f"{name}: frozen-time closed loop")),
                                    "Frozen-time closed loop every 0.1 s (the law around the reduced model of the "
                                    "aircraft as damaged): least damping ratio and largest pole real part."))

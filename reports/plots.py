@@ -103,13 +103,15 @@ def make_series(runs: list[dict], by_case: bool, table: str = "df") -> list[Seri
 
 @dataclass(frozen=True)
 class Ref:
-    """A reference line: horizontal at y (from t0 to t1 when given) or, with t set, vertical."""
+    """A reference line: horizontal at y (from t0 to t1 when given) or, with t set, vertical; with
+    ``about`` a history column, the line follows it: that column (of the first series holding it) + y."""
 
     label: str
     y: float | None = None
     t: float | None = None
     t0: float | None = None
     t1: float | None = None
+    about: str = ""
 
 
 @dataclass(frozen=True)
@@ -157,6 +159,17 @@ def _draw_panel(ax, series: list[Series], panel: Panel, onsets: list[float]):
         style = dict(REF_STYLE, color=REF_COLORS[ref_labels.index(ref.label) % len(REF_COLORS)])
         if ref.t is not None:
             ax.axvline(ref.t, label=escape(ref.label), **style)
+        elif ref.about:
+            df = next((s.df for s in series if ref.about in s.df and len(s.df)), None)
+            if df is None:
+                continue
+            t = df.t_s.values
+            m = np.ones(len(t), dtype=bool)
+            if ref.t0 is not None:
+                m &= t >= ref.t0 - 1e-9
+            if ref.t1 is not None:
+                m &= t <= ref.t1 + 1e-9
+            ax.plot(t[m], (df[ref.about].values[m] + ref.y) * panel.scale, label=escape(ref.label), **style)
         elif ref.t0 is None and ref.t1 is None:
             ax.axhline(ref.y, label=escape(ref.label), **style)
         else:

@@ -17,6 +17,9 @@ import numpy as np
 from reports.document import FAIL, INFO, PASS, WARN, BannerLine, Cell, Section, Table
 
 NOT_EVALUATED = "NOT EVALUATED"
+# harness.criteria.MACHINE_DEPENDENT (reports imports nothing of ours; tests/test_report.py keeps them equal)
+MACHINE_DEPENDENT = ("real_time_margin",)
+FINDING, INFO_WORD = "finding", "info"  # a FAIL that does not gate; a machine-dependent one
 GATES = {"paper claims": "gates with --strict", "general criteria": "gates with --strict",
          "beyond the paper": "findings, not gates", "custom runs' claims": "gates with --strict"}
 
@@ -48,6 +51,18 @@ def verdict_of(c: dict) -> str:
 
 def css_of(verdict: str) -> str:
     return {"PASS": PASS, "FAIL": FAIL}.get(verdict, WARN)
+
+
+def shown(c: dict, gating: bool) -> tuple[str, str, str]:
+    """(kind, text, css) of a verdict as the report shows it: a FAIL that gates is a red FAIL; one that
+    does not is a "finding" (amber), or "info" (plain) when machine-dependent; PASS and NOT EVALUATED
+    as they are."""
+    v = verdict_of(c)
+    if v != "FAIL" or gating:
+        return v, v, css_of(v)
+    if c.get("claim_id") in MACHINE_DEPENDENT:
+        return INFO_WORD, "info (machine-dependent, not gating)", INFO
+    return FINDING, "finding (FAIL, not gating)", WARN
 
 
 def limiter_matters(run: dict) -> dict | None:
@@ -92,11 +107,10 @@ def rows_for(cases: list[dict], plants: list[str], key: str) -> list[dict]:
                 if key == "criteria" and r.get("ablation") and gates(found):
                     found = dict(found, gating=False, note=(found.get("note", "") + "; " if found.get("note") else "")
                                  + "the ablation gates only on limiter_matters")
-                css = css_of(v) if gates(found) or v != "FAIL" else WARN
-                cells[p] = {"value": found.get("value"), "verdict": v, "css": css, "gating": gates(found),
-                            "note": found.get("note", ""),
-                            "text": v + ("" if gates(found) or v != "FAIL" else " (not gating)")
-                            + ("" if status == "completed" else f" ({status})")}
+                kind, text, css = shown(found, gates(found))
+                cells[p] = {"value": found.get("value"), "verdict": v, "kind": kind, "css": css,
+                            "gating": gates(found), "note": found.get("note", ""),
+                            "text": text + ("" if status == "completed" else f" ({status})")}
             rows.append({"case": case, "claim": c, "cells": cells})
     return rows
 
@@ -123,52 +137,52 @@ def table_for(rows: list[dict], plants: list[str], caption: str, with_figure: bo
 
 
 def banner_line(group: str, rows: list[dict], plants: list[str]) -> BannerLine:
-    """'27/27 PASS on both plants' or per-plant counts; failures listed as detail lines."""
+    """'27/27 PASS on both plants' or per-plant counts, with the gating FAILs, findings (FAILs that do
+    not gate), info (machine-dependent) and not evaluated counted apart; each listed as a detail line."""
     counts = {}
     gated, others = [], {}
     for row in rows:
         for p, cell in row["cells"].items():
             if cell is None:
                 continue
-            n = counts.setdefault(p, {"PASS": 0, "FAIL": 0, NOT_EVALUATED: 0, "total": 0})
+            n = counts.setdefault(p, {"PASS": 0, "FAIL": 0, FINDING: 0, INFO_WORD: 0, NOT_EVALUATED: 0, "total": 0})
             n["total"] += 1
-            n[cell["verdict"] if cell["verdict"] in n else NOT_EVALUATED] += 1
-            if not cell["gating"] and cell["verdict"] == "FAIL":
-                n["ungated"] = n.get("ungated", 0) + 1
-            if cell["verdict"] != "PASS":
+            kind = cell.get("kind") or (cell["verdict"] if cell["verdict"] != "FAIL" or cell["gating"] else FINDING)
+            n[kind if kind in n else NOT_EVALUATED] += 1
+            if kind != "PASS":
                 c = row["claim"]
                 where = f"{row['case']['label']} on {p}"
-                if cell["verdict"] == "FAIL" and cell["gating"]:
+                if kind == "FAIL":
                     gated.append(f"{where}: {c['claim_id']} {cell['text']} ({fmt(cell['value'])} "
-                                 f"{c.get('unit', '')}, needs {c.get('op', '')} {fmt(c.get('threshold'))})")
-                else:  # not evaluated, or a FAIL that does not gate: one line per claim
-                    others.setdefault(f"{c['claim_id']} {cell['verdict']}" +
-                                      (" (not gating)" if cell["verdict"] == "FAIL" else ""), []).append(where)
+                                 f"{c.get('unit', '')}, needs {c.get('op', '')} {fmt(c.get('threshold'))})"
+                                 + (f": {cell['note']}" if cell.get("note") else ""))
+                else:  # not evaluated, a finding or info: one line per claim
+                    others.setdefault(f"{c['claim_id']} {cell['text']}", []).append(where)
     if not counts:
         return BannerLine(group, "none in these runs", WARN, GATES.get(group, ""))
-    # gating FAILs one by one first; the rest grouped by claim ("real_time_margin FAIL (not gating) on 14 runs")
+    # gating FAILs one by one first; the rest grouped by claim ("real_time_margin info ... on 14 runs")
     details = gated[:12] + ([f"… and {len(gated) - 12} more gating FAILs (see the verdict tables)"]
                             if len(gated) > 12 else [])
     for what, wheres in others.items():
         names = ", ".join(wheres[:3]) + (f", … ({len(wheres) - 3} more)" if len(wheres) > 3 else "")
         details.append(f"{what} on {len(wheres)} run{'s' * (len(wheres) != 1)}: {names}")
-    shown = [p for p in plants if p in counts]
-    pairs = {(counts[p]["PASS"], counts[p]["total"]) for p in shown}
+    shown_plants = [p for p in plants if p in counts]
+    pairs = {(counts[p]["PASS"], counts[p]["total"]) for p in shown_plants}
     if len(pairs) == 1:
         npass, total = pairs.pop()
-        where = {1: f"on {shown[0]}", 2: "on both plants"}.get(len(shown), f"on all {len(shown)} plants")
+        where = {1: f"on {shown_plants[0]}", 2: "on both plants"}.get(len(shown_plants),
+                                                                      f"on all {len(shown_plants)} plants")
         headline = f"{npass}/{total} PASS {where}"
     else:
-        headline = ", ".join(f"{p} {counts[p]['PASS']}/{counts[p]['total']} PASS" for p in shown)
-    nfail = sum(counts[p]["FAIL"] for p in shown)
-    nne = sum(counts[p][NOT_EVALUATED] for p in shown)
-    extra = [f"{nfail} FAIL"] * bool(nfail) + [f"{nne} not evaluated"] * bool(nne)
+        headline = ", ".join(f"{p} {counts[p]['PASS']}/{counts[p]['total']} PASS" for p in shown_plants)
+    total_of = {k: sum(counts[p][k] for p in shown_plants) for k in ("FAIL", FINDING, INFO_WORD, NOT_EVALUATED)}
+    extra = [f"{total_of['FAIL']} FAIL"] * bool(total_of["FAIL"]) + \
+        [f"{total_of[FINDING]} finding{'s' * (total_of[FINDING] != 1)}"] * bool(total_of[FINDING]) + \
+        [f"{total_of[INFO_WORD]} info"] * bool(total_of[INFO_WORD]) + \
+        [f"{total_of[NOT_EVALUATED]} not evaluated"] * bool(total_of[NOT_EVALUATED])
     if extra:
         headline += " (" + ", ".join(extra) + ")"
-    nungated = sum(counts[p].get("ungated", 0) for p in shown)
-    css = FAIL if nfail > nungated else (WARN if nne or nfail else PASS)
-    if nungated:
-        headline = headline[:-1] + (", none gating)" if nungated == nfail else f", {nungated} of them not gating)")
+    css = FAIL if total_of["FAIL"] else (WARN if total_of[FINDING] or total_of[NOT_EVALUATED] else PASS)
     return BannerLine(group, headline, css, GATES.get(group, ""), details)
 
 
@@ -186,7 +200,7 @@ def summary_table(cases: list[dict], plants: list[str], rows: list[dict]) -> Tab
                 line.append(Cell("not run", WARN))
                 continue
             npass = sum(c["verdict"] == "PASS" for c in cells)
-            gated = sum(c["verdict"] == "FAIL" and c["gating"] for c in cells)
+            gated = sum(c["verdict"] == "FAIL" and c["gating"] for c in cells)  # findings and info: amber/plain
             line.append(Cell(f"{npass}/{len(cells)} PASS", FAIL if gated else (PASS if npass == len(cells) else WARN)))
         bad = list(dict.fromkeys(f"{r['claim']['claim_id']} {c['text']}" for r in mine for c in r["cells"].values()
                                  if c is not None and c["verdict"] != "PASS"))
@@ -218,7 +232,8 @@ def findings_line(cases: list[dict], plants: list[str]) -> BannerLine:
         any_fail |= bool(failed)
         npass = sum(c["verdict"] == "PASS" for c in cells)
         desc = first_sentence(case["description"])
-        what = f"{npass}/{len(cells)} verdicts PASS" + (f"; FAIL: {', '.join(failed)}" if failed else "")
+        what = f"{npass}/{len(cells)} verdicts PASS" + (f"; findings (FAIL, not gating): {', '.join(failed)}"
+                                                        if failed else "")
         details.append(f"{case['label']}: {what}" + (f" — {desc}" if desc else ""))
     n = len(cases)
     return BannerLine("beyond the paper", f"{n} finding{'s' * (n != 1)}", WARN if any_fail else INFO,

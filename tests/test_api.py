@@ -116,7 +116,7 @@ def test_strict_raises_with_every_gating_fail_and_the_folder(tmp_path):
         fly(example, out=tmp_path, strict=True)
     text = str(info.value)
     assert isinstance(info.value, AssertionError) and len(info.value.results) == 1
-    assert text.startswith("bank-to-bank-m05-20kft on truth: 5 gating verdicts FAILED")
+    assert text.startswith("bank-to-bank-m05-20kft on truth: 7 gating verdicts FAILED")  # beta: RMS, not settled
     assert "general closed_loop_stable: 0.08936 1/s, needs < 0 1/s (frozen-time closed loop" in text
     assert "worst at t = 2.6 s" in text  # the note, in words
     for crit in ("closed_loop_damped", "surfaces_saturation_time", "roll_bank_capture", "roll_residual_p"):

@@ -94,7 +94,9 @@ def test_four_run_campaign_on_a_local_cluster(four):
     assert set(df["param.controller.weights.q_alpha"]) == {10.0, 20.0}
     assert df.least_damping.notna().all()
     paper_ids = {c.claim_id for c in metrics.CLAIMS["alpha_pulse"]}
-    assert all(paper_ids <= {c["claim_id"] for c in crit} <= cspec.criterion_ids("alpha_pulse") for crit in df.criteria)
+    from harness.criteria import base_id
+    assert all(paper_ids <= {c["claim_id"] for c in crit} and {base_id(c["claim_id"]) for c in crit}
+               <= cspec.criterion_ids("alpha_pulse") for crit in df.criteria)
     assert df.worker.str.startswith("tcp://127.0.0.1:").all()
     assert df.worker.nunique() == 2  # both worker processes flew
     assert (df.cpu_s > 0).all() and (df.wall_s >= df.cpu_s * 0.5).all()

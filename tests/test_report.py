@@ -107,31 +107,74 @@ def test_pdf_has_outline_captions_page_numbers_and_sane_length(paper_report):
 
 
 def _custom_run(truth_runs, root: Path, name: str, target=None) -> Path:
+    """The paper's roll copied as a custom run, its general criteria judged again as written (with
+    target_bank_deg when given), so its metrics.json carries the targets the figures draw."""
+    from harness.criteria import CriteriaChoice, as_dicts, judge
+    src = truth_runs["vv-roll-rudder-failure"]
+    choice = CriteriaChoice(values=(("target_bank_deg", target),) if target is not None else ())
+    crit = as_dicts(judge(metrics.read_history(src), metrics.read_modes(src), None, status="completed",
+                          choice=choice, failure_t_s=1.0))
+
     def patch(info):
         info["scenario"].update(name=name, group="custom", claims=None, description="user's own <b>run</b>")
-        if target is not None:
-            info["scenario"]["criteria"] = {"target_bank_deg": target}
-    return _copy_with(truth_runs["vv-roll-rudder-failure"], root / name.replace("$", "d").replace("^", "c"), patch)
+    return _copy_with(src, root / name.replace("$", "d").replace("^", "c"), patch, criteria=crit)
+
+
+def _drawn(fig, label):
+    """The y values of the horizontal lines a figure draws under a legend label (axhline/plot lines and
+    the hlines of a windowed band)."""
+    ys = {round(float(y), 9) for ax in fig.axes for line in ax.get_lines()
+          if line.get_label() == label and len(set(line.get_xdata())) > 1 for y in line.get_ydata()}
+    ys |= {round(float(seg[0][1]), 9) for ax in fig.axes for c in ax.collections if c.get_label() == label
+           for seg in c.get_segments()}
+    return sorted(ys)
 
 
 def test_custom_runs_get_no_paper_captions_or_paper_lines(truth_runs, tmp_path):
     run = load_run(_custom_run(truth_runs, tmp_path, "my-60-roll", target=-60.0))
     run.update(label="my-60-roll", case_index=0)
     series = plots.make_series([run], by_case=False)
-    specs = figures._specs("roll", False, run["info"], series)
+    targets = figures.run_targets([run])
+    specs = [(n, c, figures._with_targets(p, targets)) for n, c, p in figures._specs("roll", False, run["info"], series)]
     refs = [ref for _, _, panels in specs for p in panels for ref in p.refs]
     assert not any("paper" in ref.label for ref in refs)
-    assert [ref.y for ref in refs if "target bank" in ref.label] == [-60.0]  # the run's own target only
+    bank = [ref for ref in refs if ref.label.startswith("roll: target")]
+    assert sorted(ref.y for ref in bank if ref.t is None) == [-66.0, -54.0]  # the run's own target, +/- 6 deg
     assert not any(ref.y in (72.0, -72.0) for ref in refs)
-    del run["info"]["scenario"]["criteria"]  # no target given: where the prefiltered command integrates to
-    derived = [ref.y for _, _, panels in figures._specs("roll", False, run["info"], series) for p in panels
-               for ref in p.refs if "bank target" in ref.label]
-    assert len(derived) == 1 and -72.0 < derived[0] < -60.0, derived
+    # no target given: where the prefiltered command integrates to (the criterion's number, not recomputed)
+    run = load_run(_custom_run(truth_runs, tmp_path, "my-roll"))
+    crit = next(c for c in run["metrics"]["criteria"] if c["claim_id"] == "roll_bank_capture")
+    assert -72.0 < crit["target"]["value"] < -60.0 and "integrates to" in crit["note"]
     paper_specs = figures._specs("roll", True, run["info"], series)
     assert any(ref.y == -72.0 for _, _, panels in paper_specs for p in panels for ref in p.refs)
     html, _ = build_report([tmp_path / "my-60-roll"], tmp_path / "report", generated="TEST")
     text = html.read_text()
     assert "Paper Fig." not in text and "user&#39;s own &lt;b&gt;run&lt;/b&gt;" in text
+
+
+def test_the_figure_draws_the_target_the_criterion_judged(truth_runs, tmp_path):
+    """The issue's bug: the verdict judged +90 deg while the figure drew +70.8 deg. The bank panel's band,
+    deadline and the beta band about beta_HQ are the criterion's own numbers, read from metrics.json."""
+    run = load_run(_custom_run(truth_runs, tmp_path, "my-60-roll", target=-60.0))
+    run.update(label="my-60-roll", case_index=0)
+    crit = {c["claim_id"]: c for c in run["metrics"]["criteria"]}
+    cap, beta = crit["roll_bank_capture"]["target"], crit["roll_beta_excursion"]["target"]
+    assert cap["value"] == -60.0 and cap["tol"] == 6.0 and cap["deadline_s"] == pytest.approx(3.0)
+    series = plots.make_series([run], by_case=False)
+    specs = figures._specs("roll", False, run["info"], series)
+    fig4 = next(p for n, _, p in specs if n == "Fig. 4")
+    fig = plots.overlay(series, figures._with_targets(fig4, figures.run_targets([run])), "bank")
+    drawn = _drawn(fig, cap["label"])
+    assert drawn == [-66.0, -54.0]  # the band the criterion judged
+    assert any(line.get_label() == cap["label"] and list(line.get_xdata()) == [cap["deadline_s"]] * 2
+               for ax in fig.axes for line in ax.get_lines())  # its deadline
+    fig3 = next(p for n, _, p in specs if n == "Fig. 3")
+    fig = plots.overlay(series, figures._with_targets(fig3, figures.run_targets([run])), "angles")
+    line = next(line for ax in fig.axes for line in ax.get_lines() if line.get_label() == beta["label"])
+    df = run["df"]
+    m = (df.t_s.values >= beta["t0_s"] - 1e-9) & (df.t_s.values <= beta["t1_s"] + 1e-9)
+    assert list(line.get_ydata()) == pytest.approx(list(df.beta_hq_deg.values[m] + beta["tol"]), abs=1e-12) or \
+        list(line.get_ydata()) == pytest.approx(list(df.beta_hq_deg.values[m] - beta["tol"]), abs=1e-12)
 
 
 def test_user_text_reaching_matplotlib_is_escaped(truth_runs, tmp_path):
@@ -227,26 +270,37 @@ def test_extension_sections_are_added_without_editing_build(truth_runs, tmp_path
     assert "section failed" in text and "RuntimeError: boom" in text
 
 
-def test_banner_counts_gating_and_not_gating_failures_apart():
+def test_banner_counts_gating_fails_findings_and_info_apart():
+    """A FAIL that does not gate is a "finding" (amber), a machine-dependent one "info" (plain): neither
+    reads as a red FAIL."""
+    from harness.criteria import MACHINE_DEPENDENT
     from reports import verdicts
+    assert verdicts.MACHINE_DEPENDENT == MACHINE_DEPENDENT
     case = {"label": "roll", "runs": {}}
 
     def row(cid, verdict, gating):
-        cell = {"value": 1.0, "verdict": verdict, "css": "", "gating": gating, "note": "",
-                "text": verdict + ("" if gating or verdict != "FAIL" else " (not gating)")}
+        kind, text, css = verdicts.shown({"claim_id": cid, "verdict": verdict}, gating)
+        cell = {"value": 1.0, "verdict": verdict, "kind": kind, "css": css, "gating": gating, "note": "what happened",
+                "text": text}
         return {"case": case, "claim": {"claim_id": cid, "unit": "s", "op": "<=", "threshold": 0.5},
                 "cells": {"truth": cell, "jsbsim": dict(cell)}}
     line = verdicts.banner_line("general criteria", [row("a", "PASS", True), row("b", "FAIL", False)],
                                 ["truth", "jsbsim"])
-    assert line.headline == "1/2 PASS on both plants (2 FAIL, none gating)"
-    assert line.details == ["b FAIL (not gating) on 2 runs: roll on truth, roll on jsbsim"]
+    assert line.headline == "1/2 PASS on both plants (2 findings)"
+    assert line.details == ["b finding (FAIL, not gating) on 2 runs: roll on truth, roll on jsbsim"]
     assert line.css == "warn"  # a finding, not a gate
+    line = verdicts.banner_line("general criteria", [row("a", "PASS", True), row("real_time_margin", "FAIL", False)],
+                                ["truth", "jsbsim"])
+    assert line.headline == "1/2 PASS on both plants (2 info)" and line.css == "pass"
+    assert line.details == ["real_time_margin info (machine-dependent, not gating) on 2 runs: roll on truth, roll on "
+                            "jsbsim"]
     line = verdicts.banner_line("general criteria", [row("a", "PASS", True), row("b", "FAIL", True)],
                                 ["truth", "jsbsim"])
     assert line.css == "fail" and line.headline == "1/2 PASS on both plants (2 FAIL)"
-    assert any("roll on truth: b FAIL" in d for d in line.details)
+    assert any("roll on truth: b FAIL" in d and d.endswith(": what happened") for d in line.details)
     line = verdicts.banner_line("general criteria", [row("b", "FAIL", False), row("c", "FAIL", True)], ["truth"])
-    assert "c FAIL" in line.details[0] and "b FAIL (not gating)" in line.details[-1]
+    assert "c FAIL" in line.details[0] and "b finding" in line.details[-1]
+    assert verdicts.shown({"verdict": "FAIL"}, False)[2] != verdicts.shown({"verdict": "FAIL"}, True)[2]
 
 
 def test_an_extension_module_that_fails_to_import_is_reported_not_fatal(monkeypatch):

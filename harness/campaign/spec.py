@@ -548,7 +548,8 @@ def _search(raw, src: str, base: scen.Scenario, n_params: int) -> Search:
     name = raw["objective"]
     crit = OBJECTIVE_ALIASES.get(name, name)
     known = criterion_ids(base.claims)
-    _expect(crit in known, src, "search.objective",
+    from harness.criteria import base_id
+    _expect(crit in known or base_id(crit) in known, src, "search.objective",
             f"unknown margin {name!r}; expected one of {', '.join(list(OBJECTIVE_ALIASES) + sorted(known))}")
     _expect("budget_runs" in raw, src, "search.budget_runs", "missing: the number of runs the search may spend")
     budget = _int(raw["budget_runs"], src, "search.budget_runs")
@@ -588,7 +589,8 @@ def cma_population(popsize: int, n_params: int, slots: int = 1) -> int:
 def criterion_ids(claim_set: str | None) -> set[str]:
     """Criterion ids a run of this claim set may report: its paper claims and every general
     criterion (harness.criteria; the roll criteria only appear on runs with a roll command, the
-    after-failure damping only on runs with a failure)."""
+    after-failure damping only on runs with a failure; a roll of several legs or a command of
+    several steps reports them suffixed, roll_overshoot_leg2: harness.criteria.base_id)."""
     from harness import criteria, metrics
     ids = {c.claim_id for c in metrics.CLAIMS.get(claim_set, [])} if claim_set else set()
     return ids | set(criteria.CRITERIA_IDS) | {f"general:{c}" for c in criteria.CRITERIA_IDS}

@@ -137,6 +137,21 @@ def _trim_or_refuse(s: scen.Scenario) -> None:
         raise UserError(f"{s.source}: condition: {exc}") from None
 
 
+def _dry_run(s: scen.Scenario) -> int:
+    """Print what the commands do (harness.scenario.commands.describe) at the trim; fly nothing."""
+    import math
+
+    from aircraft.trim import cached_trim
+    from harness.scenario.commands import describe
+    trim = cached_trim(s.condition, s.plant)
+    print(f"{s.label or s.name}: dry run, nothing flown ({s.condition.altitude_ft:,.0f} ft, M {s.condition.mach:g}, "
+          f"bank {math.degrees(s.condition.bank_rad):+.1f} deg; trim alpha_body {math.degrees(trim.alpha_body_rad):.2f} "
+          f"deg, beta {math.degrees(trim.beta_rad):+.3f} deg)")
+    for line in describe(s, math.degrees(trim.alpha_body_rad), math.degrees(trim.beta_rad)):
+        print(f"  {line}")
+    return 0
+
+
 def cmd_fly(args) -> int:
     from harness import rundir
     from harness.run import run_scenario
@@ -144,6 +159,8 @@ def cmd_fly(args) -> int:
     plants = list(s.plants) if args.plant is None else (list(scen.PLANTS) if args.plant == "both" else [args.plant])
     out = Path(args.out) if args.out else _default_out(s)
     _trim_or_refuse(s)
+    if getattr(args, "dry_run", False):
+        return _dry_run(s)
     _check_siblings(s, out, plants, args.force)
     for plant in plants:  # every plant's folder usable before the first one flies
         rundir.claim(out / plant, force=args.force).close()
@@ -204,4 +221,7 @@ def register(sub) -> None:
                         "(not the machine-dependent real-time margin); 'beyond the paper' scenarios are findings, "
                         "never gating. Without --strict: exit 0 and say how many failed")
     p.add_argument("--force", action="store_true", help="replace the runs already in the output folder")
+    p.add_argument("--dry-run", action="store_true",
+                   help="fly nothing: say what each channel commands at the trim (the bank each roll leg reaches "
+                        "through the prefilter, against its target; bank_capture elements as sized; alpha/beta steps)")
     p.set_defaults(func=cmd_fly)

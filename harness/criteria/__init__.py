@@ -32,15 +32,18 @@ Criteria (ids as in metrics.json):
                            mach): the truth model holds U and q-bar, so beyond qbar_change_max_pct (5 %) a
                            truth-vs-JSBSim comparison is not like for like (harness.criteria.hypothesis).
                            A finding unless ``gate_truth_hypothesis = true``.
-  Roll criteria (only for runs with a roll command; direction-aware, derived from the command):
-  roll_bank_capture        time the bank enters, and stays in, target +/- bank_tol_deg (run time, s)
-  roll_overshoot           bank past the target in the roll's direction, % of the bank change
-  roll_residual_p          max |P| after the capture deadline (rad/s)
-  roll_beta_excursion      max |beta - beta_HQ| from the roll command's start to the deadline (deg)
-  The target bank is ``target_bank_deg`` if given, else the initial bank plus the integral of the
-  prefiltered roll-rate command (p_prefilt) over the run: where the command takes the aircraft.
-  The deadline is ``capture_time_s`` if given, else the end of the roll command plus
-  capture_after_command_s.
+  Roll criteria, per leg (runs with a roll command; harness.criteria.roll):
+  roll_bank_capture, roll_overshoot, roll_residual_p, roll_beta_excursion (one leg; several legs:
+                           the ids suffixed _leg1, _leg2 ...), each leg against its own target.
+  alpha and beta commands, holds, coupling (harness.criteria.channels):
+  alpha_tracking_rms/_peak, alpha_capture, alpha_settling, alpha_overshoot (per step: _step1 ...),
+  the same for beta; bank_hold / alpha_hold / beta_hold for the channels not commanded;
+  alpha_coupling_p, alpha_coupling_r, beta_coupling_p (off-axis rates, no roll commanded).
+  Every criterion, its default and its basis: docs/criteria.md.
+
+Every verdict says what happened in its ``note`` (e.g. "not captured: final phi +71.3 deg at 4.99 s
+(the run's end), 18.7 deg short of +90.0 deg"), and carries the Target it judged (harness.targets),
+which the report's figures draw as judged.
 
 Gating: in a "paper" or "custom" scenario every general criterion gates (``vvroll fly --strict``
 exits 1 on a FAIL) except real_time_margin and truth_model_hypothesis (and the disk margins: harness.clearance); in a "beyond the paper" scenario, or one whose
@@ -51,11 +54,12 @@ exits 1 on a FAIL) except real_time_margin and truth_model_hypothesis (and the d
 from __future__ import annotations
 
 from harness.criteria.choice import (BOOL_LIMITS, CRITERIA_IDS, DT_S, GROUPS, LIMIT_NAMES, MACHINE_DEPENDENT,
-                                     OPTIONAL_LIMITS, CriteriaChoice, Limits, choice_from_dict, parse_choice)
+                                     OPTIONAL_LIMITS, CriteriaChoice, Limits, RollLegTarget, base_id,
+                                     choice_from_dict, parse_choice)
 from harness.criteria.judge import judge, judge_info, judge_run_dir
-from harness.criteria.roll import RollPlan, roll_plan
+from harness.criteria.roll import RollPlan, roll_legs, roll_plan
 from harness.criteria.verdict import as_dicts, gating_failures, verdict_counts
 
 __all__ = ["BOOL_LIMITS", "CRITERIA_IDS", "DT_S", "GROUPS", "LIMIT_NAMES", "MACHINE_DEPENDENT", "OPTIONAL_LIMITS",
-           "CriteriaChoice", "Limits", "RollPlan", "as_dicts", "choice_from_dict", "gating_failures", "judge",
-           "judge_info", "judge_run_dir", "parse_choice", "roll_plan", "verdict_counts"]
+           "CriteriaChoice", "Limits", "RollLegTarget", "RollPlan", "as_dicts", "base_id", "choice_from_dict",
+           "gating_failures", "judge", "judge_info", "judge_run_dir", "parse_choice", "roll_legs", "roll_plan", "verdict_counts"]

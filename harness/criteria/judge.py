@@ -11,7 +11,8 @@ import pandas as pd
 
 from harness import clearance
 from harness.criteria.bounds import _departure, _real_time, _surfaces
-from harness.criteria.choice import CriteriaChoice, choice_from_dict
+from harness.criteria.channels import command_criteria
+from harness.criteria.choice import CriteriaChoice, choice_from_dict, disabled
 from harness.criteria.hypothesis import _truth_hypothesis
 from harness.criteria.roll import _roll_criteria
 from harness.criteria.stability import _stability
@@ -39,10 +40,12 @@ def judge(history: pd.DataFrame, modes: pd.DataFrame, timing: pd.DataFrame | Non
     out.append(_real_time(timing, lim, gating))
     if not history.empty:
         out.append(_truth_hypothesis(history, lim, gating))
-    if not history.empty:
-        out += _roll_criteria(history, lim, gating)
+        given = choice.roll_legs or lim.target_bank_deg is not None
+        out += _roll_criteria(history, lim, gating, choice.leg_targets(),
+                              () if given else tuple("bank_capture" if leg else "" for leg in choice.implied_roll_legs))
+        out += command_criteria(history, lim, gating)
     return [replace(c, verdict=NOT_EVALUATED, passed=False, value=float("nan"),
-                    note="disabled in the scenario's [criteria]") if c.claim_id in choice.disable else c
+                    note="disabled in the scenario's [criteria]") if disabled(c.claim_id, choice.disable) else c
             for c in out]
 
 
@@ -53,14 +56,19 @@ def judge_info(history: pd.DataFrame, modes: pd.DataFrame, timing: pd.DataFrame 
     scen = info.get("scenario", {})
     failures = scen.get("failures") or []
     choice = choice_from_dict(scen.get("criteria"))
-    # the surface-rate bounds follow the scenario's actuators ([plant.actuators] rate_limits_deg_s)
-    # unless its [criteria] sets them
-    rates = ((scen.get("plant") or {}).get("actuators") or {}).get("rate_limits_deg_s")
-    if rates and len(rates) == 3:
-        given = dict(choice.values)
-        for name, deg_s in zip(("elevator_rate_max_rad_s", "aileron_rate_max_rad_s", "rudder_rate_max_rad_s"), rates):
-            given.setdefault(name, math.radians(float(deg_s)))
-        choice = replace(choice, values=tuple(sorted(given.items())))
+    # the surface position and rate bounds follow the scenario's actuators ([plant.actuators]
+    # position_limits_deg, rate_limits_deg_s) unless its [criteria] sets them
+    actuators = (scen.get("plant") or {}).get("actuators") or {}
+    given = dict(choice.values)
+    for key, names, scale in (("rate_limits_deg_s", ("elevator_rate_max_rad_s", "aileron_rate_max_rad_s",
+                                                     "rudder_rate_max_rad_s"), math.radians),
+                              ("position_limits_deg", ("elevator_limit_deg", "aileron_limit_deg",
+                                                       "rudder_limit_deg"), float)):
+        values = actuators.get(key)
+        if values and len(values) == 3:
+            for name, v in zip(names, values):
+                given.setdefault(name, scale(float(v)))
+    choice = replace(choice, values=tuple(sorted(given.items())))
     return judge(history, modes, timing if timing is not None and len(timing.columns) else None,
                  status=status or info.get("status", "unknown"), message=message or info.get("message", ""),
                  choice=choice,

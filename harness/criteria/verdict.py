@@ -6,21 +6,26 @@ import math
 from dataclasses import asdict
 
 from harness.metrics import NOT_EVALUATED, ClaimResult
+from harness.targets import Target
 
 
-def _result(cid, category, description, value, unit, op, threshold, note="", gating=True) -> ClaimResult:
+def _result(cid, category, description, value, unit, op, threshold, note="", gating=True,
+            target: Target | None = None) -> ClaimResult:
+    """A verdict: value <op> threshold; NOT EVALUATED when value is None or NaN. target: what was
+    judged, as the report draws it (harness.targets)."""
     if value is None or (isinstance(value, float) and math.isnan(value)):
         return ClaimResult(cid, category, description, float("nan"), unit, op, float(threshold), False,
-                           NOT_EVALUATED, group="general", gating=gating, note=note)
+                           NOT_EVALUATED, group="general", gating=gating, note=note, target=target)
     ok = {"<=": value <= threshold, ">=": value >= threshold, "<": value < threshold}[op]
     passed = bool(ok and not math.isnan(value))
     return ClaimResult(cid, category, description, float(value), unit, op, float(threshold), passed,
-                       "PASS" if passed else "FAIL", group="general", gating=gating, note=note)
+                       "PASS" if passed else "FAIL", group="general", gating=gating, note=note, target=target)
 
 
-def _not_evaluated(cid, category, description, unit, op, threshold, note, gating=True) -> ClaimResult:
+def _not_evaluated(cid, category, description, unit, op, threshold, note, gating=True,
+                   target: Target | None = None) -> ClaimResult:
     return _result(cid, category, description, None, unit, op, threshold if threshold is not None else float("nan"),
-                   note, gating)
+                   note, gating, target)
 
 
 def gating_failures(results) -> list[ClaimResult]:

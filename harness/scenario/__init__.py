@@ -47,8 +47,9 @@ A scenario file (TOML) looks like::
     groups = ["paper", "general"]          # default both: the paper's claims, the general criteria
     disable = ["real_time_margin"]         # general criteria not judged (shown NOT EVALUATED)
     gate = true                            # false: a demonstration, its verdicts findings, never gating
-    target_bank_deg = 72.0                 # roll target (default: where the prefiltered command goes)
+    target_bank_deg = 72.0                 # a one-leg roll's target (default: where the prefiltered command goes)
     capture_time_s = 2.5                   # bank captured by this run time (s)
+    roll_legs = [{target_bank_deg = -72.0, by_s = 3.0}, {target_bank_deg = 72.0}]  # or one per leg (by_s optional)
     min_damping = 0.19                     # any field of harness.criteria.Limits overrides its default
 
 The paper's claims gate only in "paper" scenarios; the general criteria gate in "paper" and
@@ -85,7 +86,15 @@ Element kinds: pulse (amplitude, start_s, duration_s), step (amplitude, start_s)
 doublet (amplitude, start_s, duration_s: +amplitude for the first half, - for the second),
 ramp (rate per s, start_s, end_s: grows then holds), table (points = [[t_s, value], ...],
 linear, held outside), reverse_trim (start_s: steps the channel's trim value to its
-negative, e.g. beta_0 -> -beta_0). Roll-rate amplitudes in rad/s, alpha/beta in deg.
+negative, e.g. beta_0 -> -beta_0); roll_rate_rad_s only: bank_capture (target_bank_deg, start_s, rate
+= 1.0: the pulse of at most rate rad/s sized through the roll prefilter so that its prefiltered command
+reaches the bank; the leg's target is that bank); alpha_deg only: alpha_target (alpha_deg, start_s,
+axes = "body" | "stability": a step to an absolute alpha; in body axes the step is the target less the
+trim's alpha_body, in stability axes, fixed at the trim where alpha_stab = 0, the target itself; at
+most one). `vvroll fly FILE --dry-run` says what each channel commands (the bank each roll leg
+reaches, every bank_capture as sized) and flies nothing. A roll command's legs (runs of one sign of
+the roll rate) are judged one by one (docs/criteria.md); roll_legs must give one target per leg.
+Roll-rate amplitudes in rad/s, alpha/beta in deg.
 Signs: positive roll rate is right wing down, so the paper's +72 -> -72 deg roll is a
 negative roll-rate pulse (the paper quotes the 2.1 rad/s magnitude).
 

@@ -3,9 +3,10 @@
 
 from __future__ import annotations
 
+import math
 import sys
 import unicodedata
-from dataclasses import asdict, fields
+from dataclasses import asdict, fields, replace
 from pathlib import Path
 
 import numpy as np
@@ -17,6 +18,7 @@ from aircraft.sensors import SensorSettings
 from controller.ident_settings import DEFAULT_ESTIMATOR, ESTIMATORS
 from controller.settings import FAILURE_KNOWLEDGE_MODES, TERMINAL_COSTS, Weights
 from harness.criteria import parse_choice
+from harness.scenario import commands
 from harness.scenario.elements import _element, _element_raw
 from harness.scenario.limits import (CHANNELS, CLAIM_SETS, GROUPS, MAX_ALPHA_DEG, MAX_BETA_DEG, MAX_DURATION_S,
                                      MAX_ELEMENTS_PER_CHANNEL, MAX_FAILURES, MAX_FILE_BYTES, MAX_NAME_CHARS,
@@ -61,7 +63,11 @@ def from_dict(data: dict, src: str = "<scenario>") -> Scenario:
         _expect(isinstance(items, list), src, f"commands.{ch}", "expected a list of elements")
         _expect(len(items) <= MAX_ELEMENTS_PER_CHANNEL, src, f"commands.{ch}",
                 f"{len(items):,} elements; at most {MAX_ELEMENTS_PER_CHANNEL} per channel are accepted")
-        channels[ch] = tuple(_element(e, src, f"commands.{ch}[{i}]", duration) for i, e in enumerate(items))
+        channels[ch] = tuple(_element(e, src, f"commands.{ch}[{i}]", duration, ch) for i, e in enumerate(items))
+    _expect(sum(e.kind == "alpha_target" for e in channels["alpha_deg"]) <= 1, src, "commands.alpha_deg",
+            "at most one alpha_target (elements add up: two absolute targets would not reach either)")
+    channels["roll_rate_rad_s"] = commands.size_roll(channels["roll_rate_rad_s"], math.degrees(condition.bank_rad),
+                                                     duration, src)
 
     failures = []
     fail_raw = data.get("failures", [])
@@ -135,6 +141,8 @@ def from_dict(data: dict, src: str = "<scenario>") -> Scenario:
     _expect(isinstance(label, str), src, "label", "expected a string")
     try:
         criteria = parse_choice(data.get("criteria", {}))
+        commands.check_roll_legs(channels["roll_rate_rad_s"], duration, criteria, src)
+        criteria = replace(criteria, implied_roll_legs=commands.implied_legs(channels["roll_rate_rad_s"], duration))
     except ValueError as exc:
         raise ScenarioError(f"{src}: {exc}") from None
     scenario = Scenario(
@@ -168,6 +176,8 @@ def _check_command_envelope(s: Scenario, src: str) -> None:
     for ch, _, limit, unit in limits:
         total = np.zeros_like(t)
         for e in getattr(s, ch):
+            if e.kind == "alpha_target" and e.axes == "body":
+                continue  # the trim's alpha_body is not known here: its target is bounded on its own
             total += e.values(t, 0.0)
         bad = np.flatnonzero(~(np.abs(total) <= limit))
         if bad.size:

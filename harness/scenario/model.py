@@ -66,10 +66,13 @@ class Scenario:
     criteria: CriteriaChoice = field(default_factory=CriteriaChoice)
     label: str = ""  # display label of the runs; "" = the name (harness.labels)
 
-    def pilot(self, t_s: float, beta_trim_rad: float) -> tuple[float, float, float]:
-        """(P rad/s, alpha_stab rad, beta rad) the pilot commands at t_s (before prefilters)."""
+    def pilot(self, t_s: float, beta_trim_rad: float, alpha_body_trim_rad: float = 0.0) -> tuple[float, float, float]:
+        """(P rad/s, alpha_stab rad, beta rad) the pilot commands at t_s (before prefilters).
+        beta_trim_rad: the trim's sideslip (reverse_trim, and beta is commanded about it);
+        alpha_body_trim_rad: the trim's body-axis alpha (an alpha_target in body axes)."""
         p = sum(e.value(t_s, 0.0) for e in self.roll_rate_rad_s)
-        a = math.radians(sum(e.value(t_s, 0.0) for e in self.alpha_deg))
+        a0 = math.degrees(alpha_body_trim_rad)
+        a = math.radians(sum(e.value(t_s, a0 if e.kind == "alpha_target" else 0.0) for e in self.alpha_deg))
         b_deg0 = math.degrees(beta_trim_rad)
         b = math.radians(b_deg0 + sum(e.value(t_s, b_deg0) for e in self.beta_deg))
         return p, a, b
