@@ -273,7 +273,8 @@ def scenario_figures(runs: list[dict], by_case: bool) -> list[document.Figure]:
                                        "lines: the paper's thresholds (harness.metrics claims) and the targets the "
                                        "general criteria judged.", fig_no))
         else:  # no paper expectations (after the dash) for a custom manoeuvre
-            out.append(document.Figure(plots.png_b64(fig), f"{title[0].upper()}{title[1:]}: "
+            head = title[0].upper() if title[0].isascii() else title[0]  # "α tracking", not "Α tracking"
+            out.append(document.Figure(plots.png_b64(fig), f"{head}{title[1:]}: "
                                        f"{detail.split(' — ')[0]}. Dashed: the targets the criteria judged."))
     extra = [Panel(*TARGET_PANELS[sig], refs=()) for sig in dict.fromkeys(t["signal"] for t in targets)
              if sig not in drawn and sig in TARGET_PANELS]

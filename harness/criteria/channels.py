@@ -135,7 +135,8 @@ def step_criteria(df: pd.DataFrame, ch: Channel, step: Step, n_steps: int, lim: 
     last = step.t_end_s >= t_run_end - 1e-9
     deadline = step.t_s + capture_s if last else min(step.t_s + capture_s, step.t_end_s)
     desc = f"{who} ({what}): {ch.name} within {tol:.2f} deg of {step.value:+.2f} deg by t = {deadline:.2f} s"
-    band = Target(ch.signal, f"{ch.symbol} {who}: {step.value:+.2f}° ±{tol:.2f}°, reached by {deadline:.2f} s",
+    sym = who.replace(ch.name, ch.symbol, 1)  # "α step 2" in a legend
+    band = Target(ch.signal, f"{sym}: {step.value:+.2f}° ±{tol:.2f}°, reached by {deadline:.2f} s",
                   step.value, tol, t0_s=step.t_s, t1_s=min(step.t_end_s, float(t[-1])), deadline_s=deadline)
     k_best = int(np.argmax(d * xw))
     best = float(xw[k_best])
@@ -198,7 +199,7 @@ def step_criteria(df: pd.DataFrame, ch: Channel, step: Step, n_steps: int, lim: 
                 else f"{ch.name} never passed {step.value:+.2f} deg")
         out.append(_result(f"{ch.name}_overshoot{sfx}", ch.name, desc, 100.0 * past / abs(step.size), "%", "<=",
                            lim.step_overshoot_pct, note, gating,
-                           target=Target(ch.signal, f"{ch.symbol} {who}: overshoot bound {bound:+.2f}° "
+                           target=Target(ch.signal, f"{sym}: overshoot bound {bound:+.2f}° "
                                          f"({lim.step_overshoot_pct:g} % of the step)", bound, t0_s=step.t_s,
                                          t1_s=min(step.t_end_s, float(t[-1])))))
     return out
@@ -248,10 +249,11 @@ def _hold(df: pd.DataFrame, cid: str, category: str, signal: str, name: str, uni
     x0 = float(x[0])
     dev = x - x0
     k = int(np.argmax(np.abs(dev)))
+    u = "°" if unit == "deg" else f" {unit}"
     words = (f"{name} {float(x[k]):+.2f} {unit} at {float(t[k]):.2f} s ({float(dev[k]):+.2f} {unit} from "
              f"{x0:+.2f} {unit}); {why}")
     return _result(cid, category, f"{name} held: max |{name} - {name}0| ({why})", float(abs(dev[k])), unit, "<=", thr,
-                   words, gating, target=Target(signal, f"{symbol} hold: {x0:+.2f} ±{thr:g} ({why})", x0, thr))
+                   words, gating, target=Target(signal, f"{symbol} hold: {x0:+.2f}{u} ±{thr:g}{u} ({why})", x0, thr))
 
 
 def hold_criteria(df: pd.DataFrame, lim: Limits, gating: bool) -> list[ClaimResult]:
