@@ -241,8 +241,8 @@ def _comparison(scen_cases: list[dict], plants: list[str]) -> Section:
             if found is None:
                 row.append(Cell("—"))
             else:
-                v = verdicts.verdict_of(found)
-                row.append(Cell(f"{_fmt(found.get('value'))} {v}", verdicts.css_of(v)))
+                _, text, css = verdicts.shown(found, verdicts.gates(found))  # a finding is not a red FAIL
+                row.append(Cell(f"{_fmt(found.get('value'))} {text}", css))
         row.append(f"{c.get('op', '')} {_fmt(c.get('threshold'))} {c.get('unit', '')}")
         rows.append(row)
     sec.add(Table(["claim", "group"] + [f"{c['label']} · {p}" for c, p, _ in series] + ["threshold"], rows,

@@ -15,7 +15,8 @@ import matplotlib
 import numpy as np
 from matplotlib.figure import Figure as MplFigure
 
-from reports.document import FAIL, INFO, PASS, Cell, Figure, Section, Table
+from reports.document import Cell, Figure, Section, Table
+from reports.verdicts import shown
 from reports.plots import FONTS, PLANT_COLOR, PLANT_NAME, AggCanvas, escape, png_b64
 from reports.sections import section_builder
 
@@ -60,8 +61,8 @@ def _summary_row(run: dict) -> list:
     if v is None:
         crit = Cell("not judged (older run)")
     else:
-        crit = Cell(f"{v.get('value', float('nan')):.2f} % {v.get('verdict')}",
-                    FAIL if v.get("verdict") == "FAIL" else PASS if v.get("verdict") == "PASS" else INFO, num=True)
+        _, text, css = shown(v, bool(v.get("gating", True)))  # a finding (not gating) is not a red FAIL
+        crit = Cell(f"{v.get('value', float('nan')):.2f} % {text}", css, num=True)
     return [escape(run["label"]), PLANT_NAME.get(run["plant"], run["plant"]), Cell(f"{dpsi:+.1f}", num=True),
             Cell(f"{dh[np.argmax(np.abs(dh))]:+.0f}", num=True), Cell(f"{dv[np.argmax(np.abs(dv))]:+.2f}", num=True),
             Cell(f"{dist:.0f}", num=True), crit]
