@@ -142,6 +142,12 @@ def test_a_pulse_is_two_steps_and_a_small_step_has_no_overshoot():
     assert res["alpha_capture_step1"].target.value == 6.0 and res["alpha_capture_step2"].target.value == 0.0
     res = _judge(_history(5.0, alpha=[(0.5, 0.5)]))
     assert res["alpha_overshoot"].verdict == "NOT EVALUATED" and "too small" in res["alpha_overshoot"].note
+    # a pulse shorter than the capture time (2 s), not reached before the pilot lets go: the command did not
+    # ask for it, so not a FAIL (its tracking judges it); reached, it passes
+    res = _judge(_history(5.0, alpha=[(6.0, 0.0), (0.0, 1.0)], alpha_gain=0.8))
+    assert res["alpha_capture_step1"].verdict == "NOT EVALUATED"
+    assert res["alpha_capture_step1"].note.startswith("the command changes at 1.00 s, 1.00 s after the step")
+    assert _judge(_history(5.0, alpha=[(1.0, 0.0), (0.0, 1.5)]))["alpha_capture_step1"].verdict == "PASS"
 
 
 def test_a_hold_with_and_without_drift():

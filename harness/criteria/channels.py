@@ -134,6 +134,11 @@ def step_criteria(df: pd.DataFrame, ch: Channel, step: Step, n_steps: int, lim: 
     # ends before it is not evaluated)
     last = step.t_end_s >= t_run_end - 1e-9
     deadline = step.t_s + capture_s if last else min(step.t_s + capture_s, step.t_end_s)
+    # the pilot moves on before the step's capture time: a step not reached or settled by then is not a FAIL
+    # (the command did not ask for it), only its tracking judges it
+    short = "" if last or step.t_end_s - step.t_s >= capture_s - 1e-9 else (
+        f"the command changes at {step.t_end_s:.2f} s, {step.t_end_s - step.t_s:.2f} s after the step, before its "
+        f"{capture_s:g}-s capture time: judged by its tracking")
     desc = f"{who} ({what}): {ch.name} within {tol:.2f} deg of {step.value:+.2f} deg by t = {deadline:.2f} s"
     sym = who.replace(ch.name, ch.symbol, 1)  # "α step 2" in a legend
     band = Target(ch.signal, f"{sym}: {step.value:+.2f}° ±{tol:.2f}°, reached by {deadline:.2f} s",
@@ -150,6 +155,10 @@ def step_criteria(df: pd.DataFrame, ch: Channel, step: Step, n_steps: int, lim: 
     elif last and t_run_end < deadline - 1e-9:
         out.append(_not_evaluated(f"{ch.name}_capture{sfx}", ch.name, desc, "s", "<=", deadline,
                                   f"the run ends at {t_run_end:.2f} s, before the deadline", gating, target=band))
+    elif short:
+        out.append(_not_evaluated(f"{ch.name}_capture{sfx}", ch.name, desc, "s", "<=", deadline,
+                                  f"{short}; {ch.name} reached {best:+.2f} deg of {step.value:+.2f} deg", gating,
+                                  target=band))
     else:
         out.append(_result(f"{ch.name}_capture{sfx}", ch.name, desc, float("inf"), "s", "<=", deadline,
                            f"not reached: {ch.name} reached {best:+.2f} deg of the commanded {step.value:+.2f} deg "
@@ -172,11 +181,11 @@ def step_criteria(df: pd.DataFrame, ch: Channel, step: Step, n_steps: int, lim: 
         t_set = float(tw[outside[-1] + 1])
         note = f"within the band from {t_set:.2f} s" + (f", {t_set - settle_by:.2f} s after the deadline"
                                                         if t_set > settle_by + 1e-9 else "")
-    if last and t_run_end < settle_by - 1e-9 and not t_set <= settle_by:
-        # the run ends before the deadline and it has not settled (yet): nothing to judge
+    if (short or (last and t_run_end < settle_by - 1e-9)) and not t_set <= settle_by:
+        # the run ends (or the command moves on) before the deadline and it has not settled: nothing to judge
         out.append(_not_evaluated(f"{ch.name}_settling{sfx}", ch.name, desc, "s", "<=", settle_by,
-                                  f"the run ends at {t_run_end:.2f} s, before the settling deadline, not settled",
-                                  gating, target=settle_band))
+                                  short or f"the run ends at {t_run_end:.2f} s, before the settling deadline, "
+                                  "not settled", gating, target=settle_band))
     else:
         if last and t_run_end < settle_by - 1e-9:
             note += f" to the run's end ({t_run_end:.2f} s)"
