@@ -58,6 +58,7 @@ class Claim:
     measure: Callable[[pd.DataFrame], float]
     needs_until_s: float = 0.0  # the run must reach this time (s) for the claim to be judged
     table: str = "history"  # which of the run's tables the measure reads: "history" or "modes"
+    target: Callable[[pd.DataFrame], Target] | None = None  # what the paper's figure draws, from the same table
 
     def not_evaluated(self) -> ClaimResult:
         return ClaimResult(self.claim_id, self.figure, self.description, float("nan"), self.unit, self.op,
@@ -73,7 +74,8 @@ class Claim:
         ok = {"<=": value <= self.threshold, ">=": value >= self.threshold, "<": value < self.threshold}[self.op]
         passed = bool(ok and math.isfinite(value))
         return ClaimResult(self.claim_id, self.figure, self.description, value, self.unit, self.op,
-                           self.threshold, passed, "PASS" if passed else "FAIL")
+                           self.threshold, passed, "PASS" if passed else "FAIL",
+                           target=self.target(df) if self.target else None)
 
 
 def _window(df, t0=None, t1=None):
@@ -113,13 +115,23 @@ def _peak_rate(df) -> float:
     return _max_abs(df[["de_rate_rad_s", "da_rate_rad_s", "dr_rate_rad_s"]].values)
 
 
+def _target(signal, label, value, tol=None, about="", t0_s=None, t1_s=None, deadline_s=None, initial=False):
+    """A claim's Target (harness.targets) as a function of the judged table; initial: the band about the
+    signal's first value (Q back to trim, P - P0)."""
+    return lambda d: Target(signal, label, float(d[signal].values[0]) + value if initial else value, tol, about,
+                            t0_s, t1_s, deadline_s)
+
+
 ROLL = [
     Claim("bank_passes_-60_by_2.5s", "Fig. 4", "bank angle passes -60 deg by 2.5 s", "s", "<=", 2.5,
-          lambda d: _first_time(d, d.phi_deg.values <= -60.0), needs_until_s=2.5),
+          lambda d: _first_time(d, d.phi_deg.values <= -60.0), needs_until_s=2.5,
+          target=_target("phi_deg", "paper: passes −60° by 2.5 s", -60.0, t1_s=2.5, deadline_s=2.5)),
     Claim("bank_held_after_3s", "Fig. 4", "bank within 6 deg of -72 deg after 3 s", "deg", "<=", 6.0,
-          lambda d: _max_abs(_window(d, 3.0).phi_deg + 72.0), needs_until_s=4.0),
+          lambda d: _max_abs(_window(d, 3.0).phi_deg + 72.0), needs_until_s=4.0,
+          target=_target("phi_deg", "paper: within 6° of −72° after 3 s", -72.0, 6.0, t0_s=3.0)),
     Claim("roll_arrested_after_3s", "Fig. 4", "|P| after 3 s (roll arrested, P ~ Pc ~ 0)", "rad/s", "<=", 0.05,
-          lambda d: _max_abs(_window(d, 3.0).p_stab_rad_s), needs_until_s=4.0),
+          lambda d: _max_abs(_window(d, 3.0).p_stab_rad_s), needs_until_s=4.0,
+          target=_target("p_stab_rad_s", "paper: roll arrested, |P| ≤ 0.05 rad/s after 3 s", 0.0, 0.05, t0_s=3.0)),
     Claim("p_tracking_rms_0_3s", "Fig. 2", "RMS(P - P_ref) over 0-3 s", "rad/s", "<=", 0.15,
           lambda d: _p_error_rms(d, 0.0, 3.0), needs_until_s=3.0),
     Claim("p_tracking_rms_before_failure", "Fig. 2", "RMS(P - P_ref) over 0-1 s (before the failure)", "rad/s",
@@ -127,13 +139,17 @@ ROLL = [
     Claim("p_tracking_rms_after_failure", "Fig. 2", "RMS(P - P_ref) over 1-3 s (after the failure)", "rad/s",
           "<=", 0.15, lambda d: _p_error_rms(d, 1.0, 3.0), needs_until_s=3.0),
     Claim("alpha_not_unloaded", "Fig. 3", "max |alpha_stab| (the aircraft is not unloaded)", "deg", "<=", 1.5,
-          lambda d: _max_abs(d.alpha_stab_deg)),
+          lambda d: _max_abs(d.alpha_stab_deg), target=_target("alpha_stab_deg", "paper: |α_stab| ≤ 1.5°", 0.0, 1.5)),
     Claim("beta_tracking", "Fig. 3", "max |beta - beta_ref| (beta0 -> -beta0)", "deg", "<=", 1.5,
-          lambda d: _max_abs(d.beta_deg - d.beta_ref_deg)),
+          lambda d: _max_abs(d.beta_deg - d.beta_ref_deg),
+          target=_target("beta_deg", "paper: |β − β_ref| ≤ 1.5° (β0 → −β0)", 0.0, 1.5, about="beta_ref_deg")),
     Claim("q_returns_to_trim", "Fig. 5", "max |Q - Q0| after 3.5 s", "rad/s", "<=", 0.02,
-          lambda d: _max_abs(_window(d, 3.5).q_rad_s - d.q_rad_s.values[0]), needs_until_s=4.5),
+          lambda d: _max_abs(_window(d, 3.5).q_rad_s - d.q_rad_s.values[0]), needs_until_s=4.5,
+          target=_target("q_rad_s", "paper: Q back to trim (±0.02 rad/s) after 3.5 s", 0.0, 0.02, t0_s=3.5,
+                         initial=True)),
     Claim("r_reverses", "Fig. 5", "R_final / R0 (negative: yaw rate polarity reversed)", "-", "<", 0.0,
-          lambda d: float(d.r_stab_rad_s.values[-1] / d.r_stab_rad_s.values[0]), needs_until_s=4.0),
+          lambda d: float(d.r_stab_rad_s.values[-1] / d.r_stab_rad_s.values[0]), needs_until_s=4.0,
+          target=_target("r_stab_rad_s", "paper: R reverses polarity (0)", 0.0)),
     Claim("surface_rates_limited", "Fig. 6", "peak surface rate, any surface", "rad/s", "<=", RATE_LIMIT_RAD_S,
           _peak_rate),
 ]
@@ -142,11 +158,14 @@ ALPHA_PULSE = [
     Claim("alpha_tracks_hq_model", "Fig. 7", "RMS(alpha - alpha_HQ)", "deg", "<=", 0.5,
           lambda d: _rms(d.alpha_stab_deg - d.alpha_hq_deg)),
     Claim("beta_stays_zero", "Fig. 7", "max |beta - beta0| (off-axis)", "deg", "<=", 0.5,
-          lambda d: _max_abs(d.beta_deg - d.beta_deg.values[0])),
+          lambda d: _max_abs(d.beta_deg - d.beta_deg.values[0]),
+          target=_target("beta_deg", "paper: β stays ≈ β0 (±0.5°)", 0.0, 0.5, initial=True)),
     Claim("no_roll_coupling", "Fig. 8", "max |P - P0|", "rad/s", "<=", 0.05,
-          lambda d: _max_abs(d.p_stab_rad_s - d.p_stab_rad_s.values[0])),
+          lambda d: _max_abs(d.p_stab_rad_s - d.p_stab_rad_s.values[0]),
+          target=_target("p_stab_rad_s", "paper: |P − P0| ≤ 0.05 rad/s", 0.0, 0.05, initial=True)),
     Claim("no_yaw_coupling", "Fig. 8", "max |R - R0|", "rad/s", "<=", 0.05,
-          lambda d: _max_abs(d.r_stab_rad_s - d.r_stab_rad_s.values[0])),
+          lambda d: _max_abs(d.r_stab_rad_s - d.r_stab_rad_s.values[0]),
+          target=_target("r_stab_rad_s", "paper: |R − R0| ≤ 0.05 rad/s", 0.0, 0.05, initial=True)),
     Claim("surface_rates_limited", "Fig. 9", "peak surface rate, any surface", "rad/s", "<=", RATE_LIMIT_RAD_S,
           _peak_rate),
 ]
@@ -155,9 +174,10 @@ BETA_PULSE = [
     Claim("beta_tracks_hq_model", "Fig. 10", "RMS(beta - beta_HQ)", "deg", "<=", 0.75,
           lambda d: _rms(d.beta_deg - d.beta_hq_deg)),
     Claim("alpha_stays_zero", "Fig. 10", "max |alpha_stab| (off-axis)", "deg", "<=", 0.5,
-          lambda d: _max_abs(d.alpha_stab_deg)),
+          lambda d: _max_abs(d.alpha_stab_deg), target=_target("alpha_stab_deg", "paper: |α_stab| ≤ 0.5°", 0.0, 0.5)),
     Claim("roll_coupling_small", "Fig. 11", "max |P - P0|", "rad/s", "<=", 0.15,
-          lambda d: _max_abs(d.p_stab_rad_s - d.p_stab_rad_s.values[0])),
+          lambda d: _max_abs(d.p_stab_rad_s - d.p_stab_rad_s.values[0]),
+          target=_target("p_stab_rad_s", "paper: |P − P0| ≤ 0.15 rad/s", 0.0, 0.15, initial=True)),
     Claim("surface_rates_limited", "Fig. 12", "peak surface rate, any surface", "rad/s", "<=", RATE_LIMIT_RAD_S,
           _peak_rate),
 ]
@@ -242,6 +262,13 @@ def _mirrored(df: pd.DataFrame) -> pd.DataFrame:
     return out
 
 
+def _mirrored_target(t: Target | None) -> Target | None:
+    """A target judged on the mirrored history, back in the run's own frame (lateral signals negated)."""
+    if t is None or t.signal not in MIRRORED_COLUMNS:
+        return t
+    return dataclasses.replace(t, value=-t.value, label=t.label.replace("−60", "+60").replace("−72", "+72"))
+
+
 def evaluate_run(run_dir: str | Path, claim_set: str | None, gating: bool = True) -> list[ClaimResult]:
     """evaluate_tables() on a run folder's history.csv and modes.csv."""
     if not claim_set:
@@ -270,7 +297,7 @@ def evaluate_tables(history: pd.DataFrame, modes: pd.DataFrame, claim_set: str |
         r = dataclasses.replace(c.judge(tables[c.table]), gating=gating, note=note)
         if note and c.table == "history":
             r = dataclasses.replace(r, description=r.description.replace("-60 deg", "+60 deg").replace(
-                "-72 deg", "+72 deg") + " [mirrored]")
+                "-72 deg", "+72 deg") + " [mirrored]", target=_mirrored_target(r.target))
         out.append(r)
     return out
 

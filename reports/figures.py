@@ -55,8 +55,11 @@ def is_paper_run(info: dict) -> bool:
     return sc.get("group", "custom") in PAPER_GROUPS and sc.get("claims") in PAPER_KINDS
 
 
-def _rate_refs(info: dict, paper: bool) -> tuple:
+def _rate_refs(info: dict, paper: bool, claim_threshold: float | None = None) -> tuple:
     if paper:
+        if claim_threshold is not None:  # what surface_rates_limited judged
+            # the LP's 1 rad/s bound + 5 % for its discrete prediction (harness.metrics RATE_LIMIT_RAD_S)
+            return _band(0.0, claim_threshold, f"paper: peak rate ≤ {claim_threshold:g} rad/s (LP bound + 5 %)")
         return _band(0.0, RATE_BOUND_RAD_S, "paper: LP rate bound ±1 rad/s")
     lim = info.get("controller_settings", {}).get("limiter", {})
     bound = lim.get("rate_limit_rad_s")
@@ -78,14 +81,17 @@ def target_refs(target: dict) -> tuple[Ref, ...]:
     return refs
 
 
-def run_targets(runs: list[dict], table: str = "history") -> list[dict]:
-    """The targets the runs' general criteria judged (one per label: the plants' are the command's)."""
+def run_targets(runs: list[dict], table: str = "history", claims: bool = True) -> list[dict]:
+    """The targets the runs' verdicts judged, the paper's claims' (claims: on a paper run's figures only) and
+    the general criteria's (each distinct one once: the plants' are mostly the command's, the same)."""
     out = {}
     for r in runs:
-        for c in (r.get("metrics") or {}).get("criteria", []) or []:
+        m = r.get("metrics") or {}
+        for c in ((m.get("claims") or []) if claims else []) + (m.get("criteria") or []):
             t = c.get("target")
-            if t and t.get("table", "history") == table:
-                out.setdefault(t["label"], t)
+            if t and t.get("table", "history") == table:  # one per line drawn: a plant's own initial value is its own
+                out.setdefault(tuple(str(t.get(k)) for k in ("label", "value", "tol", "about", "t0_s", "t1_s",
+                                                              "deadline_s")), t)
     return list(out.values())
 
 
@@ -118,9 +124,19 @@ def _initial(series, col) -> float:
     return 0.0
 
 
-def _specs(kind: str, paper: bool, info: dict, series) -> list[tuple[str, str, list[Panel]]]:
+def _claim_threshold(runs: list[dict], claim_id: str) -> float | None:
+    """A paper claim's threshold as the runs' metrics.json judged it (None: not judged here)."""
+    for r in runs:
+        for c in (r.get("metrics") or {}).get("claims", []) or []:
+            if c.get("claim_id") == claim_id and c.get("threshold") is not None:
+                return float(c["threshold"])
+    return None
+
+
+def _specs(kind: str, paper: bool, info: dict, series, rate_claim_rad_s: float | None = None
+           ) -> list[tuple[str, str, list[Panel]]]:
     """(paper figure or "", caption, panels) for the scenario's manoeuvre."""
-    rate_refs = _rate_refs(info, paper)
+    rate_refs = _rate_refs(info, paper, rate_claim_rad_s)
     rates = [Panel(lab, sig, refs=rate_refs) for lab, sig in RATES]
     p0, q0, r0, b0 = (_initial(series, c) for c in ("p_stab_rad_s", "q_rad_s", "r_stab_rad_s", "beta_deg"))
     pp = paper  # paper reference lines only on paper runs
@@ -130,10 +146,10 @@ def _specs(kind: str, paper: bool, info: dict, series) -> list[tuple[str, str, l
                        "LP-relaxed reference) and the off-axis β", [
                 Panel(*ALPHA, commands=(("alpha_pilot_deg", "pilot"), ("alpha_hq_deg", "HQ model"),
                                         ("alpha_ref_deg", "relaxed ref"))),
-                Panel(*BETA, refs=_band(b0, 0.5, "paper: β stays ≈ β0 (±0.5°)") if pp else ())]),
+                Panel(*BETA, refs=())]),
             ("Fig. 8", "angular rates: P, R and Q — no cross-coupling into roll and yaw", [
-                Panel(*P, refs=_band(p0, 0.05, "paper: |P − P0| ≤ 0.05 rad/s") if pp else ()),
-                Panel(*R, refs=_band(r0, 0.05, "paper: |R − R0| ≤ 0.05 rad/s") if pp else ()),
+                Panel(*P, refs=()),
+                Panel(*R, refs=()),
                 Panel(*Q)]),
             ("Fig. 9", "surface deflection rates: elevator, aileron and rudder — only small elevator rates", rates)]
     if kind == "beta_pulse":
@@ -142,30 +158,30 @@ def _specs(kind: str, paper: bool, info: dict, series) -> list[tuple[str, str, l
                         "LP-relaxed reference) and the off-axis α", [
                 Panel(*BETA, commands=(("beta_pilot_deg", "pilot"), ("beta_hq_deg", "HQ model"),
                                        ("beta_ref_deg", "relaxed ref"))),
-                Panel(*ALPHA, refs=_band(0.0, 0.5, "paper: |α_stab| ≤ 0.5°") if pp else ())]),
+                Panel(*ALPHA, refs=())]),
             ("Fig. 11", "angular rates: P, R and Q — roll coupling held small", [
-                Panel(*P, refs=_band(p0, 0.15, "paper: |P − P0| ≤ 0.15 rad/s") if pp else ()),
+                Panel(*P, refs=()),
                 Panel(*R), Panel(*Q)]),
             ("Fig. 12", "surface deflection rates: elevator, aileron and rudder — the rudder reaches "
                         "its rate bound, the LP limits the β command", rates)]
-    bank_refs = ((Ref("paper: ±72° (level-turn bank)", 72.0), Ref("paper: ±72° (level-turn bank)", -72.0),
-                  Ref("paper: passes −60° by 2.5 s", -60.0, t1=2.5), Ref("paper: passes −60° by 2.5 s", t=2.5))
-                 + _band(-72.0, 6.0, "paper: within 6° of −72° after 3 s", t0=3.0)) if pp else ()
+    # context, not judged: the claims' own lines come from their targets (metrics.json)
+    bank_refs = (Ref("paper: ±72° (level-turn bank)", 72.0), Ref("paper: ±72° (level-turn bank)", -72.0)) if pp else ()
     return [
         ("Fig. 2", "roll rate: pilot input, prefiltered, LP-relaxed reference and P", [
             Panel(*P, commands=(("p_pilot_rad_s", "pilot"), ("p_prefilt_rad_s", "prefiltered"),
                                 ("p_ref_rad_s", "relaxed ref")),
-                  refs=_band(0.0, 0.05, "paper: roll arrested, |P| ≤ 0.05 rad/s after 3 s", t0=3.0) if pp else ())]),
+                  refs=())]),
         ("Fig. 3", "aerodynamic angles: α and β with their LP-relaxed references — the aircraft is not unloaded", [
             Panel(*ALPHA, commands=(("alpha_pilot_deg", "pilot"), ("alpha_hq_deg", "HQ model"),
                                     ("alpha_ref_deg", "relaxed ref")) if not pp else (("alpha_ref_deg", "relaxed ref"),),
-                  refs=_band(0.0, 1.5, "paper: |α_stab| ≤ 1.5°") if pp else ()),
+                  refs=()),
             Panel(*BETA, commands=(("beta_ref_deg", "relaxed ref"),),
-                  refs=(Ref("paper: β0 → −β0", b0), Ref("paper: β0 → −β0", -b0)) if pp else ())]),
+                  refs=(Ref("paper: β command β0 → −β0 (context)", b0),
+                        Ref("paper: β command β0 → −β0 (context)", -b0)) if pp else ())]),
         ("Fig. 4", "bank angle: φ of the stability frame", [Panel(*PHI, refs=bank_refs)]),
         ("Fig. 5", "pitch and yaw rates: Q and R — Q returns to trim, R reverses polarity", [
-            Panel(*Q, refs=_band(q0, 0.02, "paper: Q back to trim (±0.02 rad/s) after 3.5 s", t0=3.5) if pp else ()),
-            Panel(*R, refs=(Ref("paper: R reverses polarity (0)", 0.0),) if pp else ())]),
+            Panel(*Q, refs=()),
+            Panel(*R, refs=())]),
         ("Fig. 6", "surface deflection rates: elevator, aileron and rudder", rates)]
 
 
@@ -261,9 +277,9 @@ def scenario_figures(runs: list[dict], by_case: bool) -> list[document.Figure]:
     flown = [r for r in runs if not r["df"].empty]
     kind = info["scenario"].get("claims") if paper else commanded_kind(flown[0]["df"] if flown else None)
     series = plots.make_series(flown, by_case)
-    targets = run_targets(runs)
+    targets = run_targets(runs, claims=paper)  # a custom run's figures carry no paper lines
     out, drawn = [], set()
-    for fig_no, caption, panels in _specs(kind, paper, info, series):
+    for fig_no, caption, panels in _specs(kind, paper, info, series, _claim_threshold(runs, "surface_rates_limited")):
         title, _, detail = caption.partition(": ")
         panels = _with_targets(panels, targets)
         drawn |= {p.signal[0] for p in panels}

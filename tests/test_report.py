@@ -134,7 +134,7 @@ def test_custom_runs_get_no_paper_captions_or_paper_lines(truth_runs, tmp_path):
     run = load_run(_custom_run(truth_runs, tmp_path, "my-60-roll", target=-60.0))
     run.update(label="my-60-roll", case_index=0)
     series = plots.make_series([run], by_case=False)
-    targets = figures.run_targets([run])
+    targets = figures.run_targets([run], claims=False)
     specs = [(n, c, figures._with_targets(p, targets)) for n, c, p in figures._specs("roll", False, run["info"], series)]
     refs = [ref for _, _, panels in specs for p in panels for ref in p.refs]
     assert not any("paper" in ref.label for ref in refs)
@@ -175,6 +175,25 @@ def test_the_figure_draws_the_target_the_criterion_judged(truth_runs, tmp_path):
     m = (df.t_s.values >= beta["t0_s"] - 1e-9) & (df.t_s.values <= beta["t1_s"] + 1e-9)
     assert list(line.get_ydata()) == pytest.approx(list(df.beta_hq_deg.values[m] + beta["tol"]), abs=1e-12) or \
         list(line.get_ydata()) == pytest.approx(list(df.beta_hq_deg.values[m] - beta["tol"]), abs=1e-12)
+
+
+def test_the_paper_figures_draw_the_paper_claims_as_judged(truth_runs):
+    """The paper's Fig. 4 band and Fig. 6 rate bound are the claims' own (bank within 6 deg of -72 deg after
+    3 s; peak rate <= 1.05 rad/s, which the figure used to draw as the LP's 1 rad/s)."""
+    run = load_run(truth_runs["vv-roll-rudder-failure"])
+    run.update(label="vv-roll-rudder-failure", case_index=0)
+    claims = {c["claim_id"]: c for c in run["metrics"]["claims"]}
+    held = claims["bank_held_after_3s"]["target"]
+    assert (held["value"], held["tol"], held["t0_s"]) == (-72.0, 6.0, 3.0)
+    series = plots.make_series([run], by_case=False)
+    rate = figures._claim_threshold([run], "surface_rates_limited")
+    specs = figures._specs("roll", True, run["info"], series, rate)
+    targets = figures.run_targets([run])
+    fig4 = next(p for n, _, p in specs if n == "Fig. 4")
+    assert _drawn(plots.overlay(series, figures._with_targets(fig4, targets), "bank"), held["label"]) == [-78.0, -66.0]
+    fig6 = next(p for n, _, p in specs if n == "Fig. 6")
+    assert rate == claims["surface_rates_limited"]["threshold"] == metrics.RATE_LIMIT_RAD_S
+    assert {ref.y for p in fig6 for ref in p.refs if ref.label.startswith("paper")} == {rate, -rate}
 
 
 def test_user_text_reaching_matplotlib_is_escaped(truth_runs, tmp_path):
