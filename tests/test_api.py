@@ -132,7 +132,8 @@ def test_every_cli_fly_setting_is_a_fly_keyword():
     from harness.cli import build_parser
     parser = build_parser()
     sub = next(a for a in parser._actions if a.dest == "command").choices["fly"]
-    aliases = {"scenario": None, "no_limiter": "limiter", "duration": "duration_s", "help": None}
+    # dry_run flies nothing (a preview, not a fly() setting; in Python: harness.scenario.commands.describe)
+    aliases = {"scenario": None, "no_limiter": "limiter", "duration": "duration_s", "help": None, "dry_run": None}
     dests = {a.dest for a in sub._actions}
     missing = [d for d in sorted(dests) if aliases.get(d, d) is not None and aliases.get(d, d) not in OVERRIDES + FLY_KEYWORDS]
     assert not missing, f"vvroll fly flags with no fly() keyword: {missing}"
