@@ -314,7 +314,11 @@ FILES = (
     ("metrics.json", "`status`, `message`, `label`, the paper's `claims` and the general `criteria` (each: "
                      "`claim_id`, `figure`, `description`, `value` in `unit`, `op`, `threshold`, `passed`, `verdict` "
                      "PASS, FAIL or NOT EVALUATED — the run ended before the claim's window or the claim does not "
-                     "apply: `note` says why —, `group`, `gating`, `note`) and `summary` (`samples`, `t_end_s`, "
+                     "apply: `note` says why —, `group`, `gating`, `note` — for a PASS or FAIL, what happened in "
+                     "words —, `target`: what the verdict judged as the report draws it, `signal` (a history.csv or "
+                     "modes.csv column, `table`), `label`, `value`, `tol` (half-width of the band in the signal's "
+                     "unit; null: a bound), `about` (a column the band follows, e.g. `beta_hq_deg`), `t0_s`, `t1_s` "
+                     "(the window), `deadline_s`; null when none, harness/targets.py) and `summary` (`samples`, `t_end_s`, "
                      "`peak_rate_rad_s` per surface, `lp_steps` per LP status, `verdicts`: counts per group and "
                      "`gating_failed`); deterministic but for the `real_time_margin` criterion's value"),
 )
