@@ -26,7 +26,8 @@
 Bad arguments raise the project's own errors, one line naming the argument: ArgumentError (a
 ScenarioError that is also a TypeError) for a wrong type, with the type expected; ScenarioError
 for a value the scenario refuses, and for what the command line refuses too (bank_deg with
-load_factor_g: the turn is trimmed at one of them).
+load_factor_g: the turn is trimmed at one of them). load_run of a damaged or foreign folder raises
+harness.reader.RunFolderError naming the file and what is wrong (NotARunFolder without run.json).
 
 A Result holds the history (pandas DataFrame, columns in docs/data-dictionary.md), the frozen-time
 modes, the paper's ``claims`` and the general ``criteria`` as harness.metrics.ClaimResult

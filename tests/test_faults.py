@@ -640,3 +640,24 @@ def test_every_api_override_has_its_type_check():
     would otherwise miss it)."""
     from harness import api
     assert set(api._TYPES) == set(api.OVERRIDES)
+
+
+@pytest.mark.parametrize("case", sorted(DAMAGE))
+def test_the_api_load_run_refuses_a_damaged_folder_naming_file_and_reason(case, good_run, tmp_path):
+    """harness.load_run reads through harness.reader, which raises the project's RunFolderError (one line,
+    the file and what is wrong) as the report's reader refuses the same folders."""
+    from harness import api
+    from harness.reader import RunFolderError
+    folder = _damaged(good_run, tmp_path, case)
+    with pytest.raises(RunFolderError, match=DAMAGE[case][2]) as exc:
+        api.load_run(folder)
+    assert str(folder) in str(exc.value) and "\n" not in str(exc.value)
+
+
+def test_the_api_load_run_of_a_folder_without_run_json(tmp_path):
+    from harness import api
+    from harness.reader import NotARunFolder
+    with pytest.raises(NotARunFolder, match="not a run folder"):
+        api.load_run(tmp_path)
+    with pytest.raises(FileNotFoundError):  # as before
+        api.load_run(tmp_path)
