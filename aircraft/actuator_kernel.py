@@ -32,11 +32,14 @@ def _limited(value, limit):
 
 
 @njit(cache=True)
-def _run(position, command, decay, decay_mid, max_step, max_step_mid, limits, rate_on, clip_on, n):
-    """(ends (n, 3), mids (n, 3), rate-limited flags (3,), sub-steps with a position clip).
+def _run(position, command, decay, decay_mid, max_step, max_step_mid, limits, rate_on, clip_on, n, tau,
+         rate_limits):
+    """(ends (n, 3), mids (n, 3), rate-limited flags (3,), sub-steps with a position clip, the rates
+    (3,) rad/s at the end for the held command, as Actuators.rate_rad_s computes them).
 
     position, command (3,) rad; decay = exp(-h/tau), decay_mid = exp(-(h/2)/tau) (3,);
-    max_step = rate_limit h, max_step_mid = rate_limit (h/2) (3,) rad; limits (3,) rad."""
+    max_step = rate_limit h, max_step_mid = rate_limit (h/2) (3,) rad; limits (3,) rad;
+    tau (3,) s; rate_limits (3,) rad/s (read only when rate_on)."""
     ends = np.empty((n, 3))
     mids = np.empty((n, 3))
     limited = np.zeros(3, dtype=np.bool_)
@@ -65,7 +68,12 @@ def _run(position, command, decay, decay_mid, max_step, max_step_mid, limits, ra
             pos[j] = ends[i, j]
         if clipped:
             clipped_steps += 1
-    return ends, mids, limited, clipped_steps
+    rates = np.empty(3)
+    for j in range(3):
+        rates[j] = (command[j] - pos[j]) / tau[j]
+        if rate_on:
+            rates[j] = _limited(rates[j], rate_limits[j])
+    return ends, mids, limited, clipped_steps, rates
 
 
 run_actuators = interruptible(_run)
@@ -74,4 +82,4 @@ run_actuators = interruptible(_run)
 def warm_up() -> None:
     """Compile (or load from numba's cache) the kernel now, not in the first control step."""
     ones = np.ones(3)
-    _run(np.zeros(3), np.zeros(3), ones, ones, ones, ones, ones, True, True, 1)
+    _run(np.zeros(3), np.zeros(3), ones, ones, ones, ones, ones, True, True, 1, ones, ones)

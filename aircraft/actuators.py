@@ -64,19 +64,25 @@ class Actuators:
         self.saturation_events = 0
         self.rate_limited = np.zeros(3, dtype=bool)
         self._factors: dict[float, tuple] = {}
+        self._rates = None  # rate_rad_s() as the last run() computed it; None once the state moved otherwise
 
     def reset(self, position_rad) -> None:
+        self._rates = None
         self.position = np.array(position_rad, dtype=float)
         self.command = self.position.copy()
         self.saturation_events = 0
         self.rate_limited = np.zeros(3, dtype=bool)
 
     def set_command(self, command_rad) -> None:
+        self._rates = None
         self.command = np.array(command_rad, dtype=float)
         self.rate_limited = np.zeros(3, dtype=bool)
 
     def rate_rad_s(self) -> np.ndarray:
-        """Instantaneous deflection rate (rad/s) for the held command: (cmd - pos)/tau, rate-limited."""
+        """Instantaneous deflection rate (rad/s) for the held command: (cmd - pos)/tau, rate-limited
+        (after :meth:`run`, what the kernel computed the same way)."""
+        if self._rates is not None:
+            return self._rates
         rate = (self.command - self.position) / self.tau
         if self.rate_limits is not None:
             rate = np.clip(rate, -self.rate_limits, self.rate_limits)
@@ -103,6 +109,7 @@ class Actuators:
 
     def step(self, h_s: float) -> np.ndarray:
         """Advance h_s seconds; return the new deflections (rad)."""
+        self._rates = None
         new, limited = self._advance(h_s)
         self.rate_limited |= limited
         clipped = self._clip(new)
@@ -129,10 +136,12 @@ class Actuators:
         before it). The state (position, rate_limited, saturation_events) ends as after n ``step``s.
         """
         decay, decay_mid, max_step, max_step_mid = self._factors_for(h_s)
-        ends, mids, limited, clipped = run_actuators(
+        rate_limits = self.rate_limits if self.rate_limits is not None else self.tau  # not read without limits
+        ends, mids, limited, clipped, rates = run_actuators(
             self.position, self.command, decay, decay_mid, max_step, max_step_mid, self.limits,
-            self.rate_limits is not None, self.settings.position_limits_on, n)
+            self.rate_limits is not None, self.settings.position_limits_on, n, self.tau, rate_limits)
         self.rate_limited |= limited
         self.saturation_events += clipped
         self.position = ends[n - 1].copy()
+        self._rates = rates
         return mids, ends

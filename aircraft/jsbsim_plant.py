@@ -126,7 +126,7 @@ class JSBSimPlant:
             elevator_rate_rad_s=rde, aileron_rate_rad_s=rda, rudder_rate_rad_s=rdr,
             alpha_body_rad=alpha_b, mach=mach, altitude_ft=h,
             nz_g=nz, surfaces_saturated=self.actuators.saturation_events,
-            rate_limited=tuple(bool(v) for v in self.actuators.rate_limited),
+            rate_limited=tuple(self.actuators.rate_limited.tolist()),
             psi_stab_rad=psi_s, gamma_rad=gamma, tas_fps=vt,
             north_ft=north, east_ft=east, latitude_deg=lat, longitude_deg=lon,
         )
@@ -162,7 +162,7 @@ class JSBSimPlant:
             elevator_rate_rad_s=rde, aileron_rate_rad_s=rda, rudder_rate_rad_s=rdr,
             alpha_body_rad=f["aero/alpha-rad"], mach=f["velocities/mach"], altitude_ft=b.altitude_ft,
             nz_g=f["accelerations/Nz"], surfaces_saturated=self.actuators.saturation_events,
-            rate_limited=tuple(bool(v) for v in self.actuators.rate_limited),
+            rate_limited=tuple(self.actuators.rate_limited.tolist()),
             psi_stab_rad=psi_s, gamma_rad=f["flight-path/gamma-rad"], tas_fps=f["velocities/vt-fps"],
             north_ft=north, east_ft=east, latitude_deg=lat, longitude_deg=lon,
         )

@@ -202,7 +202,7 @@ class TruthModelPlant:
             alpha_body_rad=alpha + (trim.alpha_body_rad if trim else 0.0),
             mach=trim.condition.mach if trim else float("nan"),
             altitude_ft=tr.altitude_ft, nz_g=nz, surfaces_saturated=self.actuators.saturation_events,
-            rate_limited=tuple(bool(v) for v in self.actuators.rate_limited),
+            rate_limited=tuple(self.actuators.rate_limited.tolist()),
             psi_stab_rad=tr.psi_stab_rad, gamma_rad=tr.gamma_rad, tas_fps=tr.tas_fps, north_ft=tr.north_ft,
             east_ft=tr.east_ft, latitude_deg=tr.latitude_deg, longitude_deg=tr.longitude_deg,
         )
@@ -232,7 +232,7 @@ class TruthModelPlant:
             alpha_body_rad=alpha + (trim.alpha_body_rad if trim else 0.0),
             mach=trim.condition.mach if trim else float("nan"),
             altitude_ft=tr.altitude_ft, nz_g=nz, surfaces_saturated=self.actuators.saturation_events,
-            rate_limited=tuple(bool(v) for v in self.actuators.rate_limited),
+            rate_limited=tuple(self.actuators.rate_limited.tolist()),
             psi_stab_rad=tr.psi_stab_rad, gamma_rad=tr.gamma_rad, tas_fps=tr.tas_fps, north_ft=tr.north_ft,
             east_ft=tr.east_ft, latitude_deg=tr.latitude_deg, longitude_deg=tr.longitude_deg,
         )
