@@ -387,7 +387,7 @@ def test_report_rejects_a_folder_without_rows(tmp_path):
 
 def test_ctrl_c_keeps_finished_rows_and_resume_completes(tmp_path):
     """SIGINT to the campaign's process group (a terminal's Ctrl-C) after the first row: exit 130,
-    the finished rows kept in rows.parquet; --resume flies only the rest."""
+    no worker's traceback, the finished rows kept in rows.parquet; --resume flies only the rest."""
     text = FOUR.replace("duration_s = 0.6", "duration_s = 1.5").replace(
         '"condition.mach" = [0.6, 0.7]', '"condition.mach" = [0.6, 0.65, 0.7]')
     p = _write(tmp_path, text)
@@ -407,6 +407,7 @@ def test_ctrl_c_keeps_finished_rows_and_resume_completes(tmp_path):
     kept = store.read_frame(out)
     assert 1 <= len(kept) < 6 and set(kept.status) == {"completed"}, kept[["row_id", "status", "message"]]
     assert "interrupted" in err.read_text() and json.loads((out / "campaign.json").read_text())["status"] == "interrupted"
+    assert "Traceback" not in err.read_text(), err.read_text()  # the workers ignore it (campaign.worker_init)
     c = cspec.load(p)
     res = run_campaign(c, out, workers=2, resume=True, progress=False)
     assert res["skipped"] == len(kept) and res["flown"] == 6 - len(kept)

@@ -176,7 +176,10 @@ class Engine:
                                             # CRITICAL: a worker's heartbeat racing the cluster's close logs an
                                             # ERROR traceback at the user; a task's own failure reaches us
                                             # through its future and becomes the row's error
-                                            silence_logs=logging.CRITICAL, env=dict(_BLAS_ENV))
+                                            silence_logs=logging.CRITICAL, env=dict(_BLAS_ENV),
+                                            # Ctrl-C is the campaign process's to handle, not a
+                                            # worker's (no worker traceback): harness.campaign.worker_init
+                                            preload=["harness.campaign.worker_init"])
                 self.client = Client(self.cluster)
         self.client.run_on_scheduler(_no_retries)
         self.client.register_plugin(_pin_plugin())
