@@ -87,8 +87,15 @@ def frozen_closed_loop(lq: HorizonLQ, model: DiscreteModel, lin: Linearization, 
                        roll_stick: bool, gains: tuple[np.ndarray, np.ndarray] | None = None) -> ClosedLoopModes:
     """Poles of the law designed on (model, lin) closing the loop around ``plant``. gains: the law's
     (F, F_z) there when already computed (first_move_gains), e.g. for controller.margins too."""
-    dt = model.dt_s
     f, fz = gains if gains is not None else first_move_gains(lq, model, lin, roll_stick)
+    return closed_loop_modes(f, fz, plant)
+
+
+def closed_loop_modes(f: np.ndarray, fz: np.ndarray, plant: DiscreteModel) -> ClosedLoopModes:
+    """Poles of any law whose first move is u = F xi + F_z z (controller.protocol.FrozenTimeGains:
+    F 3x8, F_z 3x3, the integrators of the module docstring) closing the loop around ``plant``
+    (period plant.dt_s)."""
+    dt = plant.dt_s
     lam, vec = np.linalg.eig(closed_loop_matrix(f, fz, plant, dt))
     shares = participation(vec)
     share = integrator_share(shares, vec.shape[1])

@@ -60,3 +60,19 @@ def discretize(lin: Linearization, tau_s, dt_s: float) -> DiscreteModel:
     e = expm(big)
     return DiscreteModel(ad=np.ascontiguousarray(e[:N_XI, :N_XI]), bd=np.ascontiguousarray(e[:N_XI, N_XI:N_XI + N_ACT]),
                          cd=np.ascontiguousarray(e[:N_XI, -1]), dt_s=dt_s)
+
+
+def affine_input_map(lin: Linearization, tau_s, dt_s: float) -> np.ndarray:
+    """Gc (8x5): the zero-order hold of a constant affine term, cd = Gc @ c for the model of ``lin``'s
+    A, B with any c (5,) (exact: cd is linear in c, Gc = int_0^dt e^(Ac s) ds [I5; 0]), from the
+    exponential of [[Ac, E], [0, 0]] dt, E = [I5; 0] (8x5). For designs whose A, B stay fixed while c
+    moves (controller.law, "frozen-jacobian")."""
+    n = N_XI + N_FAST
+    big = np.zeros((n, n))
+    big[:N_FAST, :N_FAST] = lin.a
+    big[:N_FAST, N_FAST:N_XI] = lin.b
+    big[:N_FAST, N_XI:] = np.eye(N_FAST)
+    for i, tau in enumerate(tau_s):
+        big[N_FAST + i, N_FAST + i] = -1.0 / tau
+    e = expm(big * dt_s)
+    return np.ascontiguousarray(e[:N_XI, N_XI:])

@@ -10,6 +10,21 @@ reference (so no anti-windup logic is needed, as the paper notes).
 
 Integrator update, at the start of each step with the new measurement:
 z_k = z_{k-1} + dt (r_relaxed_{k-1} - C x_k).
+
+The design model's linearization (ControllerSettings.linearization; the ablations of the paper's
+central idea, issue 22):
+  "pointwise"        the paper: A, B and c = f(x_k) - A(x_k) x_k about the current state x_k (and
+                     its theta, phi), every step;
+  "frozen-jacobian"  A, B frozen at the trim state (the state ``reset`` was given), the affine term
+                     c = f(x_k) - A_trim x_k evaluated at the current state, so the model's
+                     prediction from x_k starts from the true f(x_k);
+  "frozen"           A, B and c all at the trim state: a fixed LTI design model (a gain-scheduled
+                     law at one point).
+f is the reduced model's fast dynamics f11(X1) + f12(X2) with the surfaces at zero (aircraft.
+reduced_model.fast_dynamics); "trim" uses the derivative set the law designs with at the time, so a
+failure the law is told of is designed for at the trim state too.
+
+This class is a law of controller.protocol (reset, notify_failure, step, frozen_time_gains).
 """
 
 from __future__ import annotations
@@ -17,35 +32,29 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass
-from typing import Callable
 
 import numpy as np
 
 from aircraft.condition import PlantState, SurfaceCommand
+from aircraft import reduced_model
 from aircraft.damage import INTACT, Damage
 from aircraft.derivatives import DerivativeSet
 from controller import design_kernel
+from controller.design_model import DiscreteModel, affine_input_map, discretize
 from controller.limiter import CommandLimiter, LimiterResult
 from controller.ident_settings import IdentificationSettings
 from controller.model_guard import IdentificationSnapshot, IdentifiedModel
+from controller.linearization import Linearization, linearize
 from controller.lq import HorizonLQ, HorizonSolution
 from controller.prefilters import FirstOrderFilter, RollFlyingQualitiesFilter
-from controller.settings import ControllerSettings
+from controller.protocol import DerivativeSource, FrozenTimeGains, LawStep, PilotCommand
+from controller.settings import LINEARIZATIONS, ControllerSettings
 
-DerivativeSource = Callable[[Damage], DerivativeSet]  # damage state -> derivative set
-
-
-@dataclass(frozen=True)
-class PilotCommand:
-    """Pilot inputs: stability-axis roll rate (rad/s), stability-axis alpha and beta (rad)."""
-
-    p_rad_s: float
-    alpha_stab_rad: float
-    beta_rad: float
+__all__ = ["LINEARIZATIONS", "ControlStep", "DerivativeSource", "PilotCommand", "RecedingHorizonController"]
 
 
-@dataclass(frozen=True)
-class ControlStep:
+@dataclass(frozen=True, kw_only=True)
+class ControlStep(LawStep):
     """What one controller step produced.
 
     command: actuator commands (rad). reference_prefiltered / reference_relaxed: (P rad/s,
@@ -68,6 +77,17 @@ class ControlStep:
     identification: IdentificationSnapshot | None = None
 
 
+@dataclass(frozen=True)
+class _TrimModel:
+    """The design model at the trim state for one derivative set (the frozen variants): lin and
+    model as the kernel gives them, gc (8x5) the zero-order hold of the affine term (cd = gc @ c)."""
+
+    derivatives: DerivativeSet
+    lin: Linearization
+    model: DiscreteModel
+    gc: np.ndarray
+
+
 class RecedingHorizonController:
     """``step(measured state, pilot command) -> ControlStep``; plant-agnostic."""
 
@@ -88,11 +108,20 @@ class RecedingHorizonController:
         self.beta_filter = FirstOrderFilter(pf.beta_tau_s)
         self._tau_s = np.asarray(settings.actuator_tau_s, dtype=float)
         self._packed_for: DerivativeSet | None = None  # the set self._packed was packed from
+        self._pointwise = settings.linearization == "pointwise"
+        self._trim_model: _TrimModel | None = None
         design_kernel.warm_up()
-        self.reset(PilotCommand(0.0, 0.0, 0.0))
+        self._start(None, PilotCommand(0.0, 0.0, 0.0))
 
-    def reset(self, pilot: PilotCommand) -> None:
-        """Zero the integrators, start the prefilters at the given commands, intact model."""
+    def reset(self, trim: PlantState, pilot: PilotCommand) -> None:
+        """Zero the integrators, start the prefilters at the given commands, intact model; ``trim``
+        is the state the frozen linearizations are taken about (stability axes at the maneuver's
+        start)."""
+        self._start(trim, pilot)
+
+    def _start(self, trim: PlantState | None, pilot: PilotCommand) -> None:
+        self.trim = trim
+        self._trim_model = None
         self.derivatives = self.derivatives_for(INTACT)
         self.z = np.zeros(3)
         self.last_reference: np.ndarray | None = None
@@ -146,10 +175,13 @@ class RecedingHorizonController:
         else:
             ref_horizon = ref
 
-        if self.derivatives is not self._packed_for:  # a new set: failure learnt, or identified
-            self._packed, self._packed_for = design_kernel.pack(self.derivatives), self.derivatives
-        lin, model = design_kernel.design_model_at(self._packed, fast, state.theta_stab_rad, state.phi_stab_rad,
-                                                   self._tau_s, s.dt_s)
+        if self._pointwise:
+            if self.derivatives is not self._packed_for:  # a new set: failure learnt, or identified
+                self._packed, self._packed_for = design_kernel.pack(self.derivatives), self.derivatives
+            lin, model = design_kernel.design_model_at(self._packed, fast, state.theta_stab_rad, state.phi_stab_rad,
+                                                       self._tau_s, s.dt_s)
+        else:
+            lin, model = self._frozen_model(state)
         t1 = time.perf_counter()
         xi0 = np.array(fast + tuple(state.surfaces_rad))
         horizon = self.lq.solve(model, lin, xi0, self.z, ref_horizon, roll_stick=abs(pilot.p_rad_s) > 0.0)
@@ -175,3 +207,47 @@ class RecedingHorizonController:
                            pilot=pilot, reference_prefiltered=ref, reference_relaxed=relaxed, limiter=lim,
                            horizon=horizon, integrators=self.z.copy(), model_failed=self.model_failed,
                            timings_ms=timings, identification=ident)
+
+    def _at_trim(self) -> _TrimModel:
+        """The design model at the trim state for the current derivative set (built when it changes)."""
+        tm = self._trim_model
+        if tm is not None and tm.derivatives is self.derivatives:
+            return tm
+        if self.trim is None:
+            raise RuntimeError(f"linearization {self.settings.linearization!r} needs the trim state: call reset(trim, "
+                               f"pilot) first")
+        lin, model = design_kernel.design_model_at(design_kernel.pack(self.derivatives), self.trim.fast_state,
+                                                   self.trim.theta_stab_rad, self.trim.phi_stab_rad, self._tau_s,
+                                                   self.settings.dt_s)
+        self._trim_model = _TrimModel(self.derivatives, lin, model,
+                                      affine_input_map(lin, self._tau_s, self.settings.dt_s))
+        return self._trim_model
+
+    def _frozen_model(self, state: PlantState) -> tuple[Linearization, DiscreteModel]:
+        """(lin, model) of the frozen variants (module docstring) at the measured ``state``."""
+        tm = self._at_trim()
+        if self.settings.linearization == "frozen":
+            return tm.lin, tm.model
+        x = np.asarray(state.fast_state, dtype=float)
+        f = reduced_model.fast_dynamics(self.derivatives, x, state.theta_stab_rad, state.phi_stab_rad, (0.0, 0.0, 0.0))
+        c = f - tm.lin.a @ x
+        return (Linearization(a=tm.lin.a, b=tm.lin.b, c=c),
+                DiscreteModel(ad=tm.model.ad, bd=tm.model.bd, cd=tm.gc @ c, dt_s=tm.model.dt_s))
+
+    def frozen_time_gains(self, measured: PlantState, pilot: PilotCommand) -> FrozenTimeGains:
+        """The first move's feedback (F, F_z) of the law as it designs at ``measured`` now (after this
+        step's ``step``: its derivative set), controller.analysis.first_move_gains: about the measured
+        state (pointwise) or the trim state (frozen variants: the gains do not depend on c). The design
+        model here is the Python reference (controller.linearization, controller.design_model)."""
+        s = self.settings
+        if self._pointwise:
+            lin = linearize(self.derivatives, np.array(measured.fast_state), measured.theta_stab_rad,
+                            measured.phi_stab_rad)
+        else:
+            if self.trim is None:
+                self._at_trim()  # raises, saying why
+            lin = linearize(self.derivatives, np.array(self.trim.fast_state), self.trim.theta_stab_rad,
+                            self.trim.phi_stab_rad)
+        model = discretize(lin, s.actuator_tau_s, s.dt_s)
+        f, fz = self.lq.first_move_gains(model, lin, pilot.p_rad_s != 0.0)
+        return FrozenTimeGains(f, fz)

@@ -14,6 +14,7 @@ from controller.ident_settings import DEFAULT_ESTIMATOR, ESTIMATORS
 
 FAILURE_KNOWLEDGE_MODES = ("switch", "never", "delayed", "identified")
 TERMINAL_COSTS = ("none", "dare")
+LINEARIZATIONS = ("pointwise", "frozen-jacobian", "frozen")  # the design model's (controller.law)
 
 
 @dataclass(frozen=True)
@@ -135,6 +136,9 @@ class ControllerSettings:
     terminal_cost: "none" (the paper: the N-step cost only) or "dare" (beyond the paper: plus the
         infinite-horizon cost-to-go of the current design model, controller.terminal, solved per
         step). Evidence in README ("Terminal weight").
+    linearization: the design model's, controller.law: "pointwise" (the paper: about the current
+        state every step), "frozen-jacobian" (A, B at the trim state, the affine term at the current
+        state) or "frozen" (A, B and the affine term at the trim state): the ablations of issue 22.
     """
 
     dt_s: float = 0.01
@@ -148,8 +152,11 @@ class ControllerSettings:
     reference_preview: bool = True
     terminal_cost: str = "none"
     estimator: str = DEFAULT_ESTIMATOR
+    linearization: str = "pointwise"
 
     def __post_init__(self):
+        if self.linearization not in LINEARIZATIONS:
+            raise ValueError(f"linearization must be one of {LINEARIZATIONS}, got {self.linearization!r}")
         if self.estimator not in ESTIMATORS:
             raise ValueError(f"estimator must be one of {ESTIMATORS}, got {self.estimator!r}")
         if self.terminal_cost not in TERMINAL_COSTS:

@@ -15,7 +15,11 @@
              mach, altitude_ft, bank_deg, load_factor_g (the trim condition); duration_s; seed;
              limiter (bool; --no-limiter); terminal_cost ("none" | "dare"); failure_knowledge
              ("switch" | "never" | "identified" | "delayed:S"); estimator ("least_squares" |
-             "filter_error", the on-line estimator of "identified"); failure="rudder=0.5@1.0" or
+             "filter_error", the on-line estimator of "identified"); law ("rh-lq" | "lqr" |
+             "python:package.module:ClassName", harness.laws; a law that cannot be built raises
+             harness.laws.LawLoadError, a ScenarioError) with law_params={...} (its
+             [controller.params]); linearization ("pointwise" | "frozen-jacobian" | "frozen", the
+             paper's law's design model); failure="rudder=0.5@1.0" or
              failures=[...] (such strings or {surface, fraction, t_s} tables; added to the
              scenario's); weights={...} (controller.settings.Weights fields, merged into its
              [controller.weights]); criteria={...} (merged into its [criteria] table);
@@ -49,7 +53,8 @@ from harness.targets import Target
 
 CONDITION_KEYS = ("mach", "altitude_ft", "bank_deg", "load_factor_g")
 OVERRIDES = CONDITION_KEYS + ("duration_s", "seed", "limiter", "terminal_cost", "failure_knowledge", "estimator",
-                              "failure", "failures", "weights", "criteria", "label")
+                              "law", "law_params", "linearization", "failure", "failures", "weights", "criteria",
+                              "label")
 FLY_KEYWORDS = ("plant", "out", "force", "strict")  # fly()'s own, beside the overrides
 _CLAIM_FIELDS = {f.name for f in fields(ClaimResult)}
 # override -> (types accepted, as the error says them); numbers and flags are re-validated by the loader
@@ -61,6 +66,9 @@ _TYPES = {**{k: ((int, float), "a number") for k in CONDITION_KEYS + ("duration_
           "criteria": ((dict,), "a dict like {'target_bank_deg': 60.0}"), "label": ((str,), "a non-empty string"),
           "terminal_cost": ((str,), "a string: none or dare"),
           "estimator": ((str,), "a string: least_squares or filter_error"),
+          "law": ((str,), "a string: rh-lq, lqr or python:package.module:ClassName"),
+          "law_params": ((dict,), "a dict of the law's keyword arguments ([controller.params])"),
+          "linearization": ((str,), "a string: pointwise, frozen-jacobian or frozen"),
           "weights": ((dict,), "a dict of controller.settings.Weights fields, e.g. {'q_p_s2': 50.0}")}
 
 
@@ -220,6 +228,17 @@ def with_overrides(s: scen.Scenario, **overrides) -> scen.Scenario:
     if "estimator" in overrides:
         ctl["estimator"] = overrides["estimator"]
         parts.append(flag_part("estimator", overrides["estimator"]))
+    if "law" in overrides:
+        ctl["law"] = overrides["law"]
+        if overrides["law"] != s.controller.law:  # another law: the scenario's params were for its own
+            ctl.pop("params", None)
+        parts.append(flag_part("law", overrides["law"]))
+    if "law_params" in overrides:
+        ctl["params"] = {**ctl.get("params", {}), **overrides["law_params"]}
+        parts += [flag_part(k, v) for k, v in overrides["law_params"].items()]
+    if "linearization" in overrides:
+        ctl["linearization"] = overrides["linearization"]
+        parts.append(flag_part("linearization", overrides["linearization"]))
     specs = ([overrides["failure"]] if "failure" in overrides else []) + list(overrides.get("failures", []))
     for spec in specs:
         f = _failure(spec, "failure")
@@ -260,6 +279,8 @@ def fly(scenario_or_path, plant: str = "truth", out: str | Path | None = None, f
             raise ArgumentError(f"{key}: expected True or False, got {_type_name(flag)} {flag!r:.60}")
     s = scenario_or_path if isinstance(scenario_or_path, scen.Scenario) else scen.resolve(os.fspath(scenario_or_path))
     s = with_overrides(s, **overrides)
+    from harness import laws
+    laws.check(s)  # a law that cannot be built: LawLoadError (a ScenarioError), before anything flies
     plants = list(scen.PLANTS) if plant == "both" else [plant]
     results = {}
     root = Path(out) if out is not None else None

@@ -85,7 +85,7 @@ def _fly_all(controllers, s, trim, src, samples: dict, failure_knowledge: str | 
         plant = TruthModelPlant(src)
         state = plant.reset(trim)
         beta0 = state.beta_rad
-        ctl.reset(PilotCommand(state.p_stab_rad_s, state.alpha_stab_rad, beta0))
+        ctl.reset(state, PilotCommand(state.p_stab_rad_s, state.alpha_stab_rad, beta0))
         failure = s.failures[0]
         for k in range(int(round(s.duration_s / DT_S))):
             t = k * DT_S

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from harness import criteria, metrics
+from harness import criteria, law_needs, metrics
 from harness.record import RunRecord
 
 
@@ -33,6 +33,9 @@ def judge(record: RunRecord) -> RunRecord:
     claims, gating = claim_set(record.info)
     record.claims = metrics.evaluate_tables(history, modes, claims, gating=gating)
     record.criteria = criteria.judge_info(history, modes, timing, record.info)
+    # what the law that flew did not produce is NOT EVALUATED, saying so (issue 22)
+    record.claims = law_needs.not_produced(record.claims, history, record.info)
+    record.criteria = law_needs.not_produced(record.criteria, history, record.info)
     summary = metrics.summary_tables(history, timing)
     record.controller_ms = summary.pop("controller_ms", {})
     summary["verdicts"] = criteria.verdict_counts(record.claims, record.criteria)

@@ -43,14 +43,15 @@ from aircraft.jsbsim_plant import JSBSimPlant
 from aircraft.sensors import SensorModel
 from aircraft.trim import cached_trim, derivative_trim
 from aircraft.truth_plant import TruthModelPlant
-from controller.analysis import first_move_gains, frozen_closed_loop
+from controller.analysis import closed_loop_modes
 from controller.margins import disk_margins
 from controller.design_model import discretize
-from controller.law import PilotCommand, RecedingHorizonController
 from controller.linearization import linearize
 from controller.limiter import LimiterError
-from controller.settings import ControllerSettings, LimiterSettings
-from harness import criteria, ident_log, interrupt, judging, labels, reuse, rundir, schema, writers
+from controller.protocol import PilotCommand
+from controller.settings import ControllerSettings
+from harness import criteria, ident_log, interrupt, judging, labels, laws, reuse, rundir, schema, writers
+from harness.laws import controller_settings  # noqa: F401  (harness.run.controller_settings, as before)
 from harness.record import RunRecord, live_record
 from harness.scenario import Scenario
 from harness.threads import frozen_heap
@@ -114,28 +115,27 @@ def scenario_digest(s: Scenario) -> str:
     """SHA-256 of the scenario as flown (its canonical JSON, command-line overrides included; not
     where the file lives, so the same maneuver has the same digest in any checkout)."""
     content = {k: v for k, v in asdict(s).items() if k != "source"}
+    # the law's keys only when not the paper's law as it was before laws were selectable (issue 22): a
+    # run of it keeps its identity (campaign --resume, fly's sibling check)
+    ctl = content["controller"]
+    for key, default in (("law", "rh-lq"), ("linearization", "pointwise"), ("params", ())):
+        if ctl.get(key) == default or (key == "params" and not ctl.get(key)):
+            ctl.pop(key, None)
     return hashlib.sha256(json.dumps(content, sort_keys=True, default=str).encode()).hexdigest()
 
 
-def controller_settings(s: Scenario) -> ControllerSettings:
-    return ControllerSettings(weights=s.weights(), limiter=LimiterSettings(enabled=s.controller.limiter),
-                              failure_knowledge=s.controller.failure_knowledge,
-                              failure_delay_s=s.controller.failure_delay_s, terminal_cost=s.controller.terminal_cost,
-                              estimator=s.controller.estimator)
-
-
-def _modes_row(ctl: RecedingHorizonController, plant_derivatives, state, roll_stick: bool) -> tuple:
-    """One modes row (harness.schema.MODES): the controller's law at ``state`` around the plant's
-    reduced model."""
-    s = ctl.settings
+def _modes_row(law, law_name: str, settings: ControllerSettings, plant_derivatives, state,
+               pilot: PilotCommand) -> tuple | None:
+    """One modes row (harness.schema.MODES): the law's frozen-time gains at ``state``
+    (controller.protocol; None when it offers none now) around the plant's reduced model."""
+    gains = laws.checked_gains(law, law_name, state, pilot)
+    if gains is None:
+        return None
     x = np.array(state.fast_state)
-    lin = linearize(ctl.derivatives, x, state.theta_stab_rad, state.phi_stab_rad)
     plant_lin = linearize(plant_derivatives, x, state.theta_stab_rad, state.phi_stab_rad)
-    model = discretize(lin, s.actuator_tau_s, s.dt_s)
-    plant_model = discretize(plant_lin, s.actuator_tau_s, s.dt_s)
-    gains = first_move_gains(ctl.lq, model, lin, roll_stick)
-    modes = frozen_closed_loop(ctl.lq, model, lin, plant_model, roll_stick, gains=gains)
-    margins = disk_margins(*gains, plant_model)
+    plant_model = discretize(plant_lin, settings.actuator_tau_s, settings.dt_s)
+    modes = closed_loop_modes(gains.f, gains.f_z, plant_model)
+    margins = disk_margins(gains.f, gains.f_z, plant_model)
     return (state.t_s, modes.spectral_radius, modes.max_real_s_1_s, modes.unstable_modes, modes.min_damping,
             modes.least_damped_freq_rad_s, modes.max_real_aircraft_s_1_s, modes.max_real_non_integrator_s_1_s,
             modes.max_real_integrator_s_1_s, *modes.dutch_roll.row(), *margins.row())
@@ -156,7 +156,7 @@ class _Flight:
     scenario: Scenario
     plant_name: str
     plant: object
-    ctl: RecedingHorizonController
+    ctl: object  # the law (controller.protocol), built by harness.laws
     sensors: SensorModel | None
     state: object
     derivatives_for: object
@@ -164,6 +164,9 @@ class _Flight:
     beta0: float
     record: RunRecord
     modes_every_steps: int
+    settings: ControllerSettings = None
+    law_name: str = "rh-lq"
+    frozen_time: bool = True  # the law offers frozen_time_gains
 
 
 def _setup(scenario: Scenario, plant_name: str, modes_every_steps: int, versions_info: dict | None) -> _Flight:
@@ -175,13 +178,12 @@ def _setup(scenario: Scenario, plant_name: str, modes_every_steps: int, versions
     plant = TruthModelPlant(derivatives_for, actuators) if plant_name == "truth" else \
         JSBSimPlant(actuators, config=scenario.plant)
     settings = controller_settings(scenario)
-    ctl = RecedingHorizonController(settings, derivatives_for,
-                                    limiter=reuse.limiter(settings.limiter, settings.horizon_steps))
+    limiter = reuse.limiter(settings.limiter, settings.horizon_steps) if scenario.controller.law == "rh-lq" else None
+    ctl = laws.build(scenario.controller, settings, derivatives_for, limiter=limiter,
+                     scenario_source=scenario.source)
     plant.set_atmosphere(scenario.atmosphere, scenario.seed)
     state = plant.reset(trim)
     beta0 = state.beta_rad
-    # prefilters start at the pre-maneuver (trim) values, not at the first pilot input
-    ctl.reset(PilotCommand(state.p_stab_rad_s, state.alpha_stab_rad, beta0))
     tau = np.asarray(plant.actuators.settings.tau_s)
     # sensors between plant and controller: the law, its integrators and the frozen-time analysis see
     # ``measured``; the history's true columns (and so the metrics) are the plant's ``state``
@@ -200,12 +202,15 @@ def _setup(scenario: Scenario, plant_name: str, modes_every_steps: int, versions
                 "atmosphere_flown": scenario.atmosphere.describe(plant_name, scenario.seed),
                 "label": labels.run_label(scenario), "status": "running"}
     run_info["modes_dt_s"] = modes_every_steps * DT_S
+    frozen_time = laws.offers_frozen_time(ctl)
+    run_info["law"] = {"name": laws.law_name(scenario.controller), "class": f"{type(ctl).__module__}.{type(ctl).__qualname__}",
+                       "frozen_time_analysis": frozen_time}
     # the record holds what run.json holds: the dict as the JSON file gives it back
     info = json.loads(writers.info_json(run_info))
     n_steps = int(round(scenario.duration_s / DT_S))
-    record = live_record(info, n_steps, modes_every_steps, ctl.identified is not None)
+    record = live_record(info, n_steps, modes_every_steps, getattr(ctl, "identified", None) is not None)
     return _Flight(scenario, plant_name, plant, ctl, sensors, state, derivatives_for, tau, beta0, record,
-                   modes_every_steps)
+                   modes_every_steps, settings, laws.law_name(scenario.controller), frozen_time)
 
 
 def run_scenario(scenario: Scenario, plant_name: str, out_dir: str | Path, progress=None,
@@ -282,25 +287,35 @@ def _loop(flight: _Flight, writer, progress):
     k, write_error = 0, None
     degrees = math.degrees
     tau0, tau1, tau2 = (float(v) for v in tau)
+    settings, law_name, frozen_time = flight.settings, flight.law_name, flight.frozen_time
+    rh_lq = type(ctl).__name__ == "RecedingHorizonController"  # its steps need no checking (fast path)
+    nan3 = (math.nan, math.nan, math.nan)
     try:
+        # the law's prefilters start at the pre-maneuver (trim) values, not at the first pilot input
+        laws.call(ctl.reset, law_name, "reset", 0.0, state, PilotCommand(state.p_stab_rad_s, state.alpha_stab_rad,
+                                                                          beta0))
         for k in range(n_steps):
             t = k * DT_S
             for i, f in enumerate(scenario.failures):
                 if i not in applied and t + 1e-9 >= f.t_s:
                     plant.apply_failure(f.surface, f.fraction)
                     damage_state = damage_state.with_surface(f.surface, f.fraction)
-                    ctl.notify_failure(t, damage_state)
+                    laws.call(ctl.notify_failure, law_name, "notify_failure", t, t, damage_state)
                     applied.add(i)
             pilot = PilotCommand(*scenario.pilot(t, beta0, alpha_body0))
             measured = sensors.measure(state) if sensors else state
-            step = ctl.step(measured, pilot)
+            t0 = time.perf_counter()
+            step = laws.call(ctl.step, law_name, "step", t, measured, pilot)
+            step_ms = 1e3 * (time.perf_counter() - t0)
+            if not rh_lq:
+                step = laws.checked_step(step, law_name, t)
             # plain floats (math.degrees is numpy's degrees, bit for bit; a few us a step less than numpy)
             c0, c1, c2 = step.command.as_tuple()
             s0, s1, s2 = state.surfaces_rad
             m0, m1, m2 = measured.surfaces_rad
-            hq = step.reference_prefiltered
-            rel = step.reference_relaxed
-            lim = step.limiter
+            hq = step.reference_prefiltered if step.reference_prefiltered is not None else nan3
+            rel = step.reference_relaxed if step.reference_relaxed is not None else nan3
+            lim = step.limiter if step.limiter is not None else laws.NO_LIMITER
             history.append((
                 t, degrees(state.phi_stab_rad), degrees(state.theta_stab_rad), state.p_stab_rad_s,
                 state.q_stab_rad_s, state.r_stab_rad_s, degrees(state.alpha_stab_rad),
@@ -310,7 +325,8 @@ def _loop(flight: _Flight, writer, progress):
                 pilot.p_rad_s, hq[0], rel[0], degrees(pilot.alpha_stab_rad), degrees(hq[1]),
                 degrees(rel[1]), degrees(pilot.beta_rad), degrees(hq[2]), degrees(rel[2]),
                 *lim.eps, lim.max_violation_rad_s,
-                state.mach, state.altitude_ft, state.nz_g, bool(applied), step.model_failed,
+                state.mach, state.altitude_ft, state.nz_g, bool(applied),
+                step.model_failed if step.model_failed is not None else math.nan,
                 state.surfaces_saturated, *state.rate_limited,
                 degrees(state.psi_stab_rad), degrees(state.gamma_rad), state.tas_fps, state.north_ft,
                 state.east_ft, state.latitude_deg, state.longitude_deg,
@@ -319,12 +335,18 @@ def _loop(flight: _Flight, writer, progress):
                 degrees(measured.theta_stab_rad), degrees(measured.phi_stab_rad),
                 degrees(m0), degrees(m1), degrees(m2)), (lim.status,))
             tm = step.timings_ms
-            timing.append((t, tm["linearize"], tm["lq"], tm["limiter"], tm["lp_solve"], tm["identify"], tm["guard"],
-                           tm["total"]))
+            if rh_lq:
+                timing.append((t, tm["linearize"], tm["lq"], tm["limiter"], tm["lp_solve"], tm["identify"],
+                               tm["guard"], tm["total"]))
+            else:  # a stage the law does not time is empty; the whole step timed here when it does not say
+                tm = tm or {}
+                timing.append((t, *(tm.get(key, math.nan) for key in laws.STAGES), tm.get("total", step_ms)))
             if ident is not None:
                 ident.append(ident_log.row(t, step.identification, derivatives_for(damage_state), _fmt))
-            if k % modes_every_steps == 0:
-                modes.append(_modes_row(ctl, derivatives_for(damage_state), measured, pilot.p_rad_s != 0.0))
+            if frozen_time and k % modes_every_steps == 0:
+                row = _modes_row(ctl, law_name, settings, derivatives_for(damage_state), measured, pilot)
+                if row is not None:
+                    modes.append(row)
             state = plant.step(step.command, DT_S)
             if (k + 1) % FLUSH_EVERY_STEPS == 0:
                 if writer is not None:
@@ -336,6 +358,9 @@ def _loop(flight: _Flight, writer, progress):
         status, message = "diverged", f"diverged at t={exc.t_s:.3f} s: {exc.reason}"
     except LimiterError as exc:
         status, message = "error", f"limiter error: {exc}"
+    except laws.LawError as exc:  # the law raised or returned something unusable: its message says which
+        status, message = "error", str(exc)
+        record.info["traceback"] = traceback.format_exc()
     except KeyboardInterrupt as exc:
         status, message = "interrupted", f"interrupted ({exc or 'SIGINT'}) at t={k * DT_S:.2f} s"
     except OSError as exc:  # an output that cannot be written (full disk): stop, say so

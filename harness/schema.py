@@ -132,7 +132,10 @@ _TRUE = {c.name: c for c in HISTORY_TRUE}
 HISTORY_MEASURED = [Column(f"{n}_meas", _TRUE[n].unit, _TRUE[n].frame, _MEAS.format(true=n)) for n in _MEASURED]
 
 HISTORY = Table("history", "history.csv", "one row per 10-ms controller step; deterministic (same scenario and "
-                "seed, same bytes); the metrics judge the true columns, the law saw the *_meas ones",
+                "seed, same bytes); the metrics judge the true columns, the law saw the *_meas ones; the columns of the law's "
+                "diagnostics (the *_prefilt, *_hq and *_ref references, eps_*, lp_status, lp_max_violation_rad_s, "
+                "model_failed) are empty (nan, an empty lp_status) when the law that flew does not produce them "
+                "(controller.protocol, docs/laws.md)",
                 tuple(HISTORY_TRUE + HISTORY_TRAJECTORY + HISTORY_MEASURED))
 
 UNDOCUMENTED = "(not documented: add it to harness.schema)"  # a test fails on it
@@ -304,7 +307,8 @@ FILES = (
                  "inertia and aero scales, actuators), `derivative_trim`, `sensors` (each channel's effective chain, "
                  "`active`), `atmosphere` (`active`, `turbulence`, `severity`, `gusts`) and `atmosphere_flown` (what "
                  "this plant actually flew), `scenario_sha256`, `dt_s`, `plant_dt_s`, `modes_dt_s`, `label`, "
-                 "`wall_s`; not deterministic (wall time, versions, commit)"),
+                 "`wall_s`, `law` (the law that flew: `name`, its `class`, and `frozen_time_analysis`, whether it offers "
+                 "the frozen-time analysis modes.csv holds; docs/laws.md); not deterministic (wall time, versions, commit)"),
     ("history.csv", "the time history, written as the run goes and flushed every simulated second; deterministic"),
     ("modes.csv", "the frozen-time closed loop every `modes_dt_s`; deterministic"),
     ("timing.csv", "the controller's wall time per step; not deterministic"),

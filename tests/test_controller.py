@@ -269,7 +269,7 @@ def _closed_loop(derivatives_for, trim, pilot_of_t, seconds):
     plant = TruthModelPlant(derivatives_for)
     s = plant.reset(trim)
     ctl = RecedingHorizonController(ControllerSettings(), derivatives_for)
-    ctl.reset(pilot_of_t(0.0, s))
+    ctl.reset(s, pilot_of_t(0.0, s))
     out = []
     for k in range(int(round(seconds / 0.01))):
         step = ctl.step(s, pilot_of_t(k * 0.01, s))

@@ -100,7 +100,7 @@ def test_integrator_on_a_dead_rudder_is_identified_by_its_eigenvector(derivative
     s = scenario.resolve("vv-roll-rudder-loss-unknown")
     state = TruthModelPlant(derivatives_for).reset(trim_level_turn(FlightCondition()))
     ctl = RecedingHorizonController(controller_settings(s), derivatives_for)
-    ctl.reset(PilotCommand(state.p_stab_rad_s, state.alpha_stab_rad, state.beta_rad))
+    ctl.reset(state, PilotCommand(state.p_stab_rad_s, state.alpha_stab_rad, state.beta_rad))
     x, st = np.array(state.fast_state), ctl.settings
     lin = linearize(ctl.derivatives, x, state.theta_stab_rad, state.phi_stab_rad)
     model = discretize(lin, st.actuator_tau_s, st.dt_s)

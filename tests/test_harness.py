@@ -217,15 +217,15 @@ def test_fly_failure_knowledge_flag_delays_what_the_controller_learns(tmp_path):
 
 
 def test_a_crash_mid_run_keeps_the_data_and_says_where(tmp_path, monkeypatch):
-    import harness.run as run_module
-    real_step = run_module.RecedingHorizonController.step
+    import controller.law as law_module
+    real_step = law_module.RecedingHorizonController.step
 
     def failing_step(self, state, pilot):
         if state.t_s >= 0.5 - 1e-9:
             raise np.linalg.LinAlgError("injected")
         return real_step(self, state, pilot)
 
-    monkeypatch.setattr(run_module.RecedingHorizonController, "step", failing_step)
+    monkeypatch.setattr(law_module.RecedingHorizonController, "step", failing_step)
     s = dataclasses.replace(scenario.resolve("alpha-pulse"), duration_s=1.0)
     result = run_scenario(s, "truth", tmp_path / "run")
     assert result.status == "error" and "crashed at t=0.50 s: LinAlgError: injected" in result.message

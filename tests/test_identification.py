@@ -28,7 +28,7 @@ def _fly(derivatives_for, trim, name, mode, until_s=None):
     ctl = RecedingHorizonController(dataclasses.replace(controller_settings(s), failure_knowledge=mode),
                                     derivatives_for)
     beta0 = state.beta_rad
-    ctl.reset(PilotCommand(state.p_stab_rad_s, state.alpha_stab_rad, beta0))
+    ctl.reset(state, PilotCommand(state.p_stab_rad_s, state.alpha_stab_rad, beta0))
     ident = OnlineIdentifier(derivatives_for(INTACT), DT_S)
     damage = INTACT
     for k in range(int(round((until_s or s.duration_s) / DT_S))):

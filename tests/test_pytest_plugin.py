@@ -120,7 +120,7 @@ def test_non_gating_fails_are_findings_in_the_summary(pytester):
 
 CRASH_CONFTEST = """
 import numpy as np
-import harness.run as run_module
+import controller.law as run_module
 REAL = run_module.RecedingHorizonController.step
 
 def failing_step(self, state, pilot):

@@ -24,7 +24,7 @@ def _override_parts(args) -> list[str]:
     parts = [flag_part(name, getattr(args, key)) for key, name in
              (("altitude_ft", "altitude_ft"), ("mach", "mach"), ("bank_deg", "bank_deg"), ("duration", "duration"),
               ("seed", "seed"), ("terminal_cost", "terminal_cost"), ("failure_knowledge", "knowledge"),
-              ("estimator", "estimator"))
+              ("estimator", "estimator"), ("law", "law"), ("linearization", "linearization"))
              if getattr(args, key, None) is not None]
     if args.no_limiter:
         parts.append("no-limiter")
@@ -49,7 +49,7 @@ def _apply_overrides(s: scen.Scenario, args) -> scen.Scenario:
     cond = {key: getattr(args, key) for key in ("altitude_ft", "mach", "bank_deg") if getattr(args, key) is not None}
     if not (cond or args.failure or args.no_limiter or args.duration is not None or args.failure_knowledge is not None
             or getattr(args, "seed", None) is not None or getattr(args, "terminal_cost", None)
-            or getattr(args, "estimator", None)):
+            or getattr(args, "estimator", None) or getattr(args, "law", None) or getattr(args, "linearization", None)):
         return s
     raw = scen.to_raw(s)
     if getattr(args, "seed", None) is not None:
@@ -66,6 +66,12 @@ def _apply_overrides(s: scen.Scenario, args) -> scen.Scenario:
         raw.setdefault("controller", {})["terminal_cost"] = args.terminal_cost
     if getattr(args, "estimator", None):
         raw.setdefault("controller", {})["estimator"] = args.estimator
+    if getattr(args, "law", None):
+        raw.setdefault("controller", {})["law"] = args.law
+        if args.law != s.controller.law:  # another law: the scenario's params were for its own
+            raw["controller"].pop("params", None)
+    if getattr(args, "linearization", None):
+        raw.setdefault("controller", {})["linearization"] = args.linearization
     if args.failure_knowledge is not None:
         mode, delay = _failure_knowledge(args.failure_knowledge)
         raw.setdefault("controller", {}).update(failure_knowledge=mode, failure_delay_s=delay)
@@ -126,6 +132,16 @@ def _check_siblings(s: scen.Scenario, out: Path, plants: list[str], force: bool)
             print(f"warning: {msg}", file=sys.stderr)
 
 
+def _law_or_refuse(s: scen.Scenario) -> None:
+    """A law that cannot be built (module or class missing, params refused) is refused before anything
+    is written, in one line naming controller.law or controller.params (harness.laws.check)."""
+    from harness import laws
+    try:
+        laws.check(s)
+    except laws.LawLoadError as exc:
+        raise UserError(f"{s.source}: {exc}") from None
+
+
 def _trim_or_refuse(s: scen.Scenario) -> None:
     """An in-envelope condition with no steady turn (e.g. 40,000 ft, M 0.3, bank 80 deg): refused as
     `vvroll trim` refuses it, before anything is written (the run would trim the same way)."""
@@ -159,6 +175,7 @@ def cmd_fly(args) -> int:
     plants = list(s.plants) if args.plant is None else (list(scen.PLANTS) if args.plant == "both" else [args.plant])
     out = Path(args.out) if args.out else _default_out(s)
     _trim_or_refuse(s)
+    _law_or_refuse(s)
     if getattr(args, "dry_run", False):
         return _dry_run(s)
     _check_siblings(s, out, plants, args.force)
@@ -206,6 +223,13 @@ def register(sub) -> None:
     p.add_argument("--estimator", choices=["filter_error", "least_squares"], default=None,
                    help="the on-line estimator of --failure-knowledge identified: filter_error (default, "
                         "controller/ident_ekf.py) or least_squares (the equation-error baseline)")
+    p.add_argument("--law", default=None, metavar="LAW",
+                   help="the law that flies: rh-lq (the paper's, default), lqr (fixed-gain LQ servo designed at trim, "
+                        "no LP: the baseline) or python:package.module:ClassName (your own, controller/protocol.py; "
+                        "[controller.params] of the scenario go to it)")
+    p.add_argument("--linearization", choices=["pointwise", "frozen-jacobian", "frozen"], default=None,
+                   help="the paper's law's design model: pointwise (the paper), frozen-jacobian (A, B at trim, the "
+                        "affine term at the current state) or frozen (A, B and the affine term at trim)")
     p.add_argument("--duration", type=finite_float, default=None, help="override the duration (s)")
     p.add_argument("--seed", type=int, default=None,
                    help="override the scenario's seed (non-negative integer: sensor noise, turbulence)")

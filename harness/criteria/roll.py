@@ -147,11 +147,16 @@ def leg_criteria(df: pd.DataFrame, plan: RollPlan, n_legs: int, lim: Limits, gat
     out = []
     # capture
     desc = f"{who}bank captured within {tol:g} deg of {tgt:+.1f} deg (and held) by t = {plan.deadline_s:.2f} s"
+    no_target = ("no roll target: the scenario's [criteria] sets no target_bank_deg and the law produces no "
+                 "prefiltered roll command (p_prefilt_rad_s) to integrate")
     band = Target("phi_deg", f"{who or 'roll: '}target {tgt:+.1f}° ±{tol:g}°, by {plan.deadline_s:.2f} s", tgt, tol,
                   t0_s=plan.t_command_start_s, t1_s=min(plan.t_window_end_s, float(t[-1])),
                   deadline_s=plan.deadline_s)
     cut = f"; deadline cut to {ends}" if plan.deadline_cut else ""
-    if plan.t_window_end_s >= float(t[-1]) + DT_S - 1e-9 and float(t[-1]) + DT_S < plan.deadline_s - 1e-9:
+    if not math.isfinite(tgt):
+        out.append(_not_evaluated("roll_bank_capture" + sfx, "roll", desc, "s", "<=", plan.deadline_s, no_target,
+                                  gating))
+    elif plan.t_window_end_s >= float(t[-1]) + DT_S - 1e-9 and float(t[-1]) + DT_S < plan.deadline_s - 1e-9:
         out.append(_not_evaluated("roll_bank_capture" + sfx, "roll", desc, "s", "<=", plan.deadline_s,
                                   f"the run ends at {float(t[-1]) + DT_S:.2f} s, before the deadline; {where}",
                                   gating, target=band))
@@ -179,7 +184,10 @@ def leg_criteria(df: pd.DataFrame, plan: RollPlan, n_legs: int, lim: Limits, gat
     # overshoot
     change = abs(plan.change_deg)
     desc = f"{who}overshoot past {tgt:+.1f} deg in the roll's direction (% of the {change:.1f}-deg bank change)"
-    if change < 1.0:
+    if not math.isfinite(tgt):
+        out.append(_not_evaluated("roll_overshoot" + sfx, "roll", desc, "%", "<=", lim.max_overshoot_pct, no_target,
+                                  gating))
+    elif change < 1.0:
         out.append(_not_evaluated("roll_overshoot" + sfx, "roll", desc, "%", "<=", lim.max_overshoot_pct,
                                   f"bank change {plan.change_deg:+.2f} deg: no direction to overshoot in", gating))
     else:

@@ -26,8 +26,14 @@ A scenario file (TOML) looks like::
     estimator = "filter_error"             # identified only: filter_error (default) | least_squares (baseline)
     failure_delay_s = 0.0
     terminal_cost = "none"                 # none (the paper) | dare (infinite-horizon cost-to-go, beyond it)
+    law = "rh-lq"                          # rh-lq (the paper's) | lqr (fixed-gain LQ servo at trim, no LP) |
+                                           #   "python:package.module:ClassName" (your own: docs/laws.md)
+    linearization = "pointwise"            # rh-lq only: pointwise (the paper) | frozen-jacobian (A, B at trim,
+                                           #   the affine term at the current state) | frozen (all at trim)
     [controller.weights]                   # any field of controller.settings.Weights
     q_p_s2 = 50.0
+    [controller.params]                    # python: laws only: keyword arguments of the law's class
+    gain = 2.0
     [plant]                                # optional: the aircraft both plants fly (aircraft.config)
     control_power = "stock"                # stock | corrected (S&L aileron/rudder tables per delta/20, /30 deg)
     trim = "turn"                          # turn | paper-weighted (derivatives of the paper's 6-deg trim)

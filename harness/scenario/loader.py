@@ -16,7 +16,8 @@ from aircraft.condition import EnvelopeError, FlightCondition
 from aircraft.damage import SURFACES
 from aircraft.sensors import SensorSettings
 from controller.ident_settings import DEFAULT_ESTIMATOR, ESTIMATORS
-from controller.settings import FAILURE_KNOWLEDGE_MODES, TERMINAL_COSTS, Weights
+from controller.protocol import BUILTIN_LAWS, PYTHON_LAW
+from controller.settings import FAILURE_KNOWLEDGE_MODES, LINEARIZATIONS, TERMINAL_COSTS, Weights
 from harness.criteria import parse_choice
 from harness.scenario import commands
 from harness.scenario.elements import _element, _element_raw
@@ -88,8 +89,9 @@ def from_dict(data: dict, src: str = "<scenario>") -> Scenario:
 
     ctl_raw = data.get("controller", {})
     _expect(isinstance(ctl_raw, dict), src, "controller", "expected a table")
-    _check_keys(ctl_raw, {"limiter", "failure_knowledge", "failure_delay_s", "weights", "terminal_cost", "estimator"},
-                set(), src, "controller.")
+    _check_keys(ctl_raw, {"limiter", "failure_knowledge", "failure_delay_s", "weights", "terminal_cost", "estimator",
+                          "law", "linearization", "params"}, set(), src, "controller.")
+    law, linearization, params = _law_choice(ctl_raw, src)
     estimator = ctl_raw.get("estimator", DEFAULT_ESTIMATOR)
     _expect(estimator in ESTIMATORS, src, "controller.estimator",
             f"expected one of {', '.join(ESTIMATORS)}, got {estimator!r}")
@@ -148,13 +150,33 @@ def from_dict(data: dict, src: str = "<scenario>") -> Scenario:
     scenario = Scenario(
         plant=plant_cfg,
         name=data["name"], duration_s=duration, condition=condition, failures=tuple(failures),
-        controller=ControllerChoice(limiter, mode, delay, tuple(sorted(weights)), terminal, estimator),
+        controller=ControllerChoice(limiter, mode, delay, tuple(sorted(weights)), terminal, estimator, law,
+                                    linearization, params),
         plants=tuple(plants), claims=claims, description=desc, group=group, seed=seed, source=src,
         sensors=_sensors(data.get("sensors", {}), src), atmosphere=_atmosphere(data.get("atmosphere", {}), src,
                                                                                duration),
         criteria=criteria, label=label, **channels)
     _check_command_envelope(scenario, src)
     return scenario
+
+
+def _law_choice(ctl_raw: dict, src: str) -> tuple[str, str, tuple]:
+    """[controller] law, linearization, params: the syntax only (harness.laws imports and builds a
+    python: law before anything flies)."""
+    law = ctl_raw.get("law", "rh-lq")
+    _expect(isinstance(law, str) and (law in BUILTIN_LAWS or PYTHON_LAW.fullmatch(law) is not None), src,
+            "controller.law", f"expected {', '.join(BUILTIN_LAWS)} or python:package.module:ClassName, got {law!r}")
+    linearization = ctl_raw.get("linearization", "pointwise")
+    _expect(linearization in LINEARIZATIONS, src, "controller.linearization",
+            f"expected one of {', '.join(LINEARIZATIONS)}, got {linearization!r}")
+    _expect(linearization == "pointwise" or law == "rh-lq", src, "controller.linearization",
+            f"{linearization!r} is a variant of the paper's law (law = \"rh-lq\"), not of {law!r}")
+    params = ctl_raw.get("params", {})
+    _expect(isinstance(params, dict), src, "controller.params", "expected a table")
+    _expect(not params or law not in BUILTIN_LAWS, src, "controller.params",
+            f"the built-in law {law!r} takes no params (its settings are the [controller] keys); params go to a "
+            f"python: law")
+    return law, linearization, tuple(sorted(params.items()))
 
 
 def check_name(name, src: str) -> None:
@@ -200,8 +222,11 @@ def to_raw(s: Scenario) -> dict:
            "failures": [asdict(f) for f in s.failures],
            "controller": {"limiter": s.controller.limiter, "failure_knowledge": s.controller.failure_knowledge,
                           "failure_delay_s": s.controller.failure_delay_s, "weights": dict(s.controller.weights),
-                          "terminal_cost": s.controller.terminal_cost, "estimator": s.controller.estimator},
+                          "terminal_cost": s.controller.terminal_cost, "estimator": s.controller.estimator,
+                          "law": s.controller.law, "linearization": s.controller.linearization},
            "plants": list(s.plants), "seed": s.seed}
+    if s.controller.params:
+        raw["controller"]["params"] = dict(s.controller.params)
     raw["plant"] = s.plant.to_dict()
     if s.claims:
         raw["claims"] = s.claims

@@ -32,7 +32,12 @@ class Failure:
 class ControllerChoice:
     """limiter on/off, failure_knowledge mode and delay (s), weight overrides (Weights fields),
     terminal_cost ("none" | "dare", controller.settings.ControllerSettings), estimator (the on-line
-    estimator of failure_knowledge = "identified": "filter_error" | "least_squares")."""
+    estimator of failure_knowledge = "identified": "filter_error" | "least_squares").
+    law: which law flies (harness.laws): "rh-lq" (the paper's), "lqr" (the fixed-gain baseline,
+    controller.lqr_servo) or "python:package.module:Class" (a user's law, controller.protocol);
+    linearization: the paper's law's design model ("pointwise" | "frozen-jacobian" | "frozen",
+    controller.law); params: the [controller.params] table given to a user's law, as (key, value)
+    pairs in key order (values as TOML gives them)."""
 
     limiter: bool = True
     failure_knowledge: str = "switch"
@@ -40,6 +45,9 @@ class ControllerChoice:
     weights: tuple[tuple[str, float], ...] = ()
     terminal_cost: str = "none"
     estimator: str = DEFAULT_ESTIMATOR
+    law: str = "rh-lq"
+    linearization: str = "pointwise"
+    params: tuple[tuple[str, object], ...] = ()
 
 
 @dataclass(frozen=True)
