@@ -36,6 +36,8 @@ NEEDS_COLUMN = {  # verdict -> the law's column it compares with
     "p_tracking_rms_after_failure": "p_ref_rad_s", "beta_tracking": "beta_ref_deg",
     "alpha_tracks_hq_model": "alpha_hq_deg", "beta_tracks_hq_model": "beta_hq_deg",
     "roll_beta_excursion": "beta_hq_deg",
+    "alpha_tracking_rms": "alpha_hq_deg", "alpha_tracking_peak": "alpha_hq_deg",
+    "beta_tracking_rms": "beta_hq_deg", "beta_tracking_peak": "beta_hq_deg",
 }
 
 
