@@ -259,7 +259,7 @@ RUN_TABLES = (HISTORY, MODES, TIMING, IDENTIFICATION)
 CAMPAIGN_ROWS = Table("campaign rows", "rows.parquet", "one row per campaign run (harness.campaign.store; Arrow "
                       "types there)", (
                           Column("row_id", "-", "", "the run's index in the campaign", "int"),
-                          Column("digest", "-", "", "the run's identity (harness.campaign.spec.case_digest): "
+                          Column("digest", "-", "", "the run's identity (harness.campaign.cases.case_digest): "
                                                     "--resume skips rows by it", "text"),
                           Column("campaign", "-", "", "campaign name", "text"),
                           Column("kind", "-", "", "grid, dispersion or search", "text"),

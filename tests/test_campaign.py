@@ -21,8 +21,10 @@ import pytest
 
 from harness import metrics
 
+from harness.campaign import cases as ccases
 from harness.campaign import spec as cspec
 from harness.campaign import store
+from harness.campaign import tables as ctables
 from harness.campaign.runner import run_campaign
 from harness.cli import main
 
@@ -96,7 +98,7 @@ def test_four_run_campaign_on_a_local_cluster(four):
     paper_ids = {c.claim_id for c in metrics.CLAIMS["alpha_pulse"]}
     from harness.criteria import base_id
     assert all(paper_ids <= {c["claim_id"] for c in crit} and {base_id(c["claim_id"]) for c in crit}
-               <= cspec.criterion_ids("alpha_pulse") for crit in df.criteria)
+               <= ctables.criterion_ids("alpha_pulse") for crit in df.criteria)
     assert df.worker.str.startswith("tcp://127.0.0.1:").all()
     assert df.worker.nunique() == 2  # both worker processes flew
     assert (df.cpu_s > 0).all() and (df.wall_s >= df.cpu_s * 0.5).all()
@@ -347,14 +349,14 @@ def test_bad_flags_exit_2(tmp_path, capsys):
 
 def test_paths_reach_every_scenario_field():
     base = cspec.scen.to_raw(cspec.scen.resolve("vv-roll-rudder-failure"))
-    raw = cspec.apply_overrides(base, {"failures[0].fraction": 0.25, "controller.weights.q_p_s2": 7.0,
+    raw = ccases.apply_overrides(base, {"failures[0].fraction": 0.25, "controller.weights.q_p_s2": 7.0,
                                        "condition.load_factor_g": 2.0, "controller.limiter": False})
     s = cspec.scen.from_dict(raw)
     assert s.failures[0].fraction == 0.25 and dict(s.controller.weights)["q_p_s2"] == 7.0
     assert s.condition.load_factor_g == 2.0 and s.controller.limiter is False
     assert base["failures"][0]["fraction"] == 0.5  # the base is not changed
     with pytest.raises(ValueError):
-        cspec.parse_path("failures[x].t_s")
+        ccases.parse_path("failures[x].t_s")
 
 
 def test_builtins_load_and_the_envelope_is_6x6():
@@ -503,7 +505,7 @@ def test_monte_carlo_samples_are_drawn_in_blocks_deterministically(monkeypatch, 
     cases = c.cases()
     assert [x.params["condition.mach"] for x in cases] == list(draws[0])
     assert [x.scenario_raw["seed"] for x in cases] == list(seeds)
-    monkeypatch.setattr(cspec, "SAMPLE_BLOCK", 2)
+    monkeypatch.setattr(ccases, "SAMPLE_BLOCK", 2)
     a, b = cspec.load(_write(tmp_path, text)).cases(), cspec.load(_write(tmp_path, text)).cases()
     assert [x.digest for x in a] == [x.digest for x in b] and len({x.digest for x in a}) == 5
 

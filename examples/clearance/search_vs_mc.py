@@ -30,6 +30,7 @@ from harness.campaign import spec as cspec
 from harness.campaign import store
 from harness.campaign.runner import run_campaign
 from harness.campaign.search import objective_margin
+from harness.campaign.tables import OBJECTIVE_ALIASES
 from harness.threads import pin_blas_threads
 
 
@@ -70,7 +71,7 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     pin_blas_threads()
     base = tomllib.loads(args.box.read_text())
-    crit = cspec.OBJECTIVE_ALIASES.get(args.objective, args.objective)
+    crit = OBJECTIVE_ALIASES.get(args.objective, args.objective)
     print(f"box {args.box.name}, objective {args.objective}, Monte Carlo {args.mc_runs} runs, search "
           f"{args.search_runs} runs, {args.workers} workers")
     print("| seed | method | MC worst margin | search worst margin | search below MC's worst from run | "

@@ -1,6 +1,8 @@
 """Campaigns: one base scenario flown many times with some of its fields changed, on Dask.
 
-  spec    the campaign file (grid, Monte Carlo dispersions, worst-case search) and its cases
+  spec    the campaign file (grid, Monte Carlo dispersions, worst-case search) read and checked, with its limits
+  tables  its tables read alone: [grid] axes, [dispersions], [search] (objectives, margins), [pytest]
+  cases   the Campaign it becomes and its cases (a Case: one run), made as the engine asks
   task    one case flown: a small Case in, a small row record out (runs on a worker)
   engine  the Dask client: a LocalCluster, or a scheduler at an address the user gives
   store   the row table (Parquet parts, consolidated into rows.parquet)

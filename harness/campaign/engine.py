@@ -21,7 +21,7 @@ import os
 from concurrent.futures import CancelledError
 from typing import Callable, Iterable
 
-from harness.campaign.spec import Case
+from harness.campaign.cases import Case
 from harness.campaign.task import fly_case, lost_row
 
 WAIT_FOR_WORKERS_S = 60.0

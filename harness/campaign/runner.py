@@ -33,8 +33,8 @@ import time
 from pathlib import Path
 
 from harness import interrupt, rundir
-from harness.campaign import spec as cspec
 from harness.campaign import store
+from harness.campaign.cases import Campaign, Case, apply_overrides
 from harness.campaign.store import CampaignFolderError
 
 RETRIED_ON_RESUME = ("error", "interrupted")
@@ -47,7 +47,7 @@ __all__ = ["CampaignFolderError", "run_campaign", "read_info", "read_folder", "s
            "write_row_scenario", "spec_hash"]
 
 
-def spec_hash(c: cspec.Campaign) -> str:
+def spec_hash(c: Campaign) -> str:
     spec = {k: v for k, v in c.spec_dict().items() if k != "source"}  # not where the file lives
     return hashlib.sha256(json.dumps(spec, sort_keys=True, default=str).encode()).hexdigest()
 
@@ -104,7 +104,7 @@ class _Progress:
         self.bar.close()
 
 
-def _existing_rows(c: cspec.Campaign, out: Path, resume: bool, table_schema) -> dict:
+def _existing_rows(c: Campaign, out: Path, resume: bool, table_schema) -> dict:
     """The folder's state checked against what was asked (module docstring); the rows to keep
     (digest -> row) on --resume. Raises CampaignFolderError; changes nothing."""
     entries = sorted(e.name for e in out.iterdir() if e.name != rundir.LOCK_NAME and not
@@ -146,7 +146,7 @@ def _write_info(path: Path, info: dict, end: bool = False) -> None:
         raise rundir.OutputError(f"cannot write {rundir.describe_os_error(exc)}") from None
 
 
-def run_campaign(c: cspec.Campaign, out: Path, workers: int | None = None, scheduler: str | None = None,
+def run_campaign(c: Campaign, out: Path, workers: int | None = None, scheduler: str | None = None,
                  resume: bool = False, keep_histories: bool = False, progress: bool = True) -> dict:
     """Run (or resume) campaign ``c`` into ``out``; return a summary dict. Raises CampaignFolderError
     for a folder that cannot be used (module docstring) or an engine that does not start,
@@ -203,7 +203,7 @@ def _run_locked(c, out, workers, scheduler, resume, keep_histories, progress) ->
                     bar.update(existing[case.digest])
                 continue
             if hist_dir is not None:
-                case = cspec.Case(**{**case.__dict__, "history_path": str(hist_dir / f"row-{case.row_id:06d}.parquet")})
+                case = Case(**{**case.__dict__, "history_path": str(hist_dir / f"row-{case.row_id:06d}.parquet")})
             yield case
 
     result = {}
@@ -281,7 +281,7 @@ def row_scenario(out: Path, row_id: int) -> tuple[dict, dict, dict]:
     spec = info["campaign"]
     try:
         params = json.loads(row["params_json"])
-        raw = cspec.apply_overrides(spec["base_scenario"], {**spec["set"], **params})
+        raw = apply_overrides(spec["base_scenario"], {**spec["set"], **params})
     except (ValueError, LookupError, TypeError, AttributeError) as exc:
         raise CampaignFolderError(f"{out / store.TABLE}: row {row_id}: its parameters cannot be applied to the "
                                   f"campaign's base scenario ({exc})") from None

@@ -23,7 +23,7 @@ difference on the other side. The table keeps the measured value (NaN).
 
 Objective (``[search] objective``): a criterion's margin; ``least_damping_after_failure`` targets
 the post-failure interval (controller damping after the failure's onset), ``least_disk_margin`` the
-disk gain margin (harness.campaign.spec.OBJECTIVE_ALIASES).
+disk gain margin (harness.campaign.tables.OBJECTIVE_ALIASES).
 
 Deterministic: the same seed, worker count and runs give the same sequence of points, so a resumed
 search re-finds every row it already flew by digest.
@@ -38,7 +38,8 @@ import numpy as np
 from scipy.optimize import differential_evolution
 from scipy.stats import qmc
 
-from harness.campaign.spec import Campaign, Case, cma_population, margin
+from harness.campaign.cases import Campaign, Case
+from harness.campaign.tables import cma_population, margin
 
 FAILED_RUN_MARGIN = -1.0e3
 UNFLYABLE_MARGIN = 1.0e3

@@ -13,7 +13,7 @@ Reading is strict: a file that is not a readable Parquet table, lacks a column o
 holds another campaign's rows raises CampaignFolderError naming the file and what is wrong (the
 folder is left as it is).
 
-Columns: row_id, digest (the run's identity, ``harness.campaign.spec.case_digest``), campaign, kind, plant,
+Columns: row_id, digest (the run's identity, ``harness.campaign.cases.case_digest``), campaign, kind, plant,
 seed, params_json (this row's parameter values), ``param.<path>`` (one column per campaign
 parameter), status ("completed", "diverged", "untrimmable", "error", "interrupted"), message,
 verdict (FAIL if a gating criterion failed, else PASS if one passed, else NOT EVALUATED; the

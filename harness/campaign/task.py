@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from harness.campaign.spec import Case
+from harness.campaign.cases import Case
 
 CRITERION_FIELDS = ("claim_id", "group", "figure", "description", "value", "unit", "op", "threshold", "verdict",
                     "gating", "note")
