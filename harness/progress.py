@@ -63,7 +63,8 @@ class ValidateProgress:
         self.finished += 1
         lines = self.summarize(result)
         if not self.live:
-            lines[0] = f"[{self.finished}/{len(self.jobs)}, {self._clock()}] {lines[0]}"
+            n = len(self.jobs)
+            lines[0] = f"{f'[{self.finished:{len(str(n))}d}/{n}, {self._clock()}]':24s} {lines[0]}"
         for line in lines:
             tqdm.write(line, file=sys.stdout)
         sys.stdout.flush()

@@ -481,14 +481,19 @@ def build_document(runs: list[dict], generated: str, workers: int = 1) -> Docume
 
 
 def build_report(run_dirs: list[Path], out_dir: Path, generated: str | None = None,
-                 workers: int | None = None) -> tuple[Path, Path | None]:
+                 workers: int | None = None, pdf: bool = True, progress=None) -> tuple[Path, Path | None]:
     """Write report.html and report.pdf into out_dir; return their paths (pdf None if WeasyPrint
-    cannot run on this machine; the reason goes to stderr). ``workers``: processes drawing the
-    figures and laying the PDF out (default: the CPUs this process may use; the HTML's bytes and the PDF's
-    pages do not depend on it)."""
+    cannot run on this machine, the reason on stderr, or if ``pdf`` is False). ``workers``: processes
+    drawing the figures and laying the PDF out (default: the CPUs this process may use; the HTML's bytes
+    and the PDF's pages do not depend on it). ``progress``: called with a line as each stage starts
+    (loading, figures, HTML, PDF), or None."""
+    say = progress or (lambda line: None)
     if not run_dirs:
         raise ReportInputError("no run folders given")
+    say(f"loading {len(run_dirs)} run folders")
     runs = [load_run(Path(p)) for p in run_dirs]
     generated = generated or dt.datetime.now().strftime("%Y-%m-%d %H:%M")
     workers = pool.default_workers() if workers is None else workers
-    return render_document(build_document(runs, generated, workers), Path(out_dir), "report", workers)
+    say(f"drawing the figures ({workers} worker process{'es' if workers > 1 else ''})")
+    doc = build_document(runs, generated, workers)
+    return render_document(doc, Path(out_dir), "report", workers, pdf=pdf, progress=say)

@@ -174,12 +174,19 @@ def images_to_files(html: str, folder: Path) -> str:
     return _DATA_PNG.sub(to_file, html)
 
 
-def render_document(doc: Document, out_dir: Path, stem: str = "report", workers: int = 1) -> tuple[Path, Path | None]:
-    """Write <stem>.html and <stem>.pdf (same content) into out_dir; return their paths. ``workers``:
-    processes laying the PDF out (the HTML does not depend on it)."""
+def render_document(doc: Document, out_dir: Path, stem: str = "report", workers: int = 1, pdf: bool = True,
+                    progress=None) -> tuple[Path, Path | None]:
+    """Write <stem>.html and <stem>.pdf (same content; no PDF if ``pdf`` is False) into out_dir; return
+    their paths. ``workers``: processes laying the PDF out (the HTML does not depend on it). ``progress``:
+    called with a line as the HTML and the PDF start, or None."""
+    say = progress or (lambda line: None)
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
+    say("writing the HTML")
     html = render_html(doc)
     html_path = out_dir / f"{stem}.html"
     html_path.write_text(html, encoding="utf-8")
+    if not pdf:
+        return html_path, None
+    say("laying out the PDF")
     return html_path, write_pdf(html, out_dir / f"{stem}.pdf", out_dir, workers)

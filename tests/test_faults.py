@@ -7,6 +7,7 @@ import dataclasses
 import errno
 import json
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -129,7 +130,7 @@ def test_validate_with_a_worker_killed_builds_the_report_from_all_runs(tmp_path,
     _patched_validate(monkeypatch, tmp_path, 3, kill_once)
     assert main(["validate", "--out", str(tmp_path), "--workers", "2"]) == 0
     out = capsys.readouterr().out
-    assert killed and all(f"run{i} on truth: completed" in out for i in range(3)), out
+    assert killed and all(re.search(rf"\] +run{i} +truth +completed ", out) for i in range(3)), out
     assert (tmp_path / "report" / "report.html").exists() and (tmp_path / "report" / "report.pdf").exists()
     assert "run0" in (tmp_path / "report" / "report.html").read_text()
 

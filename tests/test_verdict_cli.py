@@ -1,6 +1,7 @@
 """CLI: --strict exit codes on the issue's examples, the loud failure count, --label, vvroll plot."""
 
 import json
+import re
 from pathlib import Path
 
 import pytest
@@ -67,22 +68,35 @@ def test_plot_runs_and_bad_input(tmp_path, capsys):
     assert "not a run folder" in capsys.readouterr().err
 
 
-def _fake_validate(monkeypatch, tmp_path, general_verdict, gating):
-    """validate with its runs and report replaced: only the --strict logic and the count are under test."""
+def _fake_validate(monkeypatch, tmp_path, general_verdict, gating, reported=None):
+    """validate with its runs and report replaced: only what it prints and its exit status are under test.
+    Every run: 2 passing paper claims and one general criterion with the verdict asked for."""
     from harness.cli import validate as commands
     from harness.metrics import ClaimResult
     from harness.run import RunResult
     crit = ClaimResult("closed_loop_stable", "stability", "synthetic", 0.08, "1/s", "<", 0.0,
                        general_verdict == "PASS", general_verdict, group="general", gating=gating)
+    claims = tuple(ClaimResult(f"claim_{k}", "Fig. 2", "synthetic", 0.1, "deg", "<=", 1.0, True, "PASS")
+                   for k in range(2))
 
     from harness import execute
 
-    def run_jobs(jobs, workers, **callbacks):  # harness.execute.run_jobs without the processes
-        return execute.Outcome([RunResult(j.scenario.name, j.plant, "completed", "completed", str(j.out_dir), (), 1.0,
-                                          (crit,), j.scenario.name)
-                                for j in jobs if not j.scenario.name.endswith(commands.ABLATION_SUFFIX)], [], False)
+    def run_jobs(jobs, workers, on_start, on_progress, on_done, **kw):  # harness.execute.run_jobs, no processes
+        results = []
+        for i, j in enumerate(jobs):
+            on_start(i, 0)
+            j.out_dir.mkdir(parents=True, exist_ok=True)
+            (j.out_dir / "run.json").write_text("{}")  # reportable
+            r = RunResult(j.scenario.name, j.plant, "completed", "completed", str(j.out_dir), claims, 1.0,
+                          (crit,), j.scenario.name)
+            on_done(i, r)
+            results.append(r)
+        return execute.Outcome(results, [], False)
     monkeypatch.setattr(execute, "run_jobs", run_jobs)
-    monkeypatch.setattr(commands, "build_report_into", lambda dirs, out, **kw: (out / "report.html", None))
+    monkeypatch.setattr(commands, "_ablation_claim", lambda r: None)  # no history to judge
+    monkeypatch.setattr(commands, "build_report_into",
+                        lambda dirs, out, **kw: (reported.append(kw) if reported is not None else None,
+                                                 (out / "report.html", None))[1])
 
 
 @pytest.mark.parametrize("verdict,gating,strict,rc", [("FAIL", True, True, 1), ("FAIL", True, False, 0),
@@ -91,9 +105,66 @@ def test_validate_strict_exit_codes(verdict, gating, strict, rc, monkeypatch, tm
     _fake_validate(monkeypatch, tmp_path, verdict, gating)
     argv = ["validate", "--out", str(tmp_path)] + (["--strict"] if strict else [])
     assert main(argv) == rc
-    err = capsys.readouterr().err
+    last = capsys.readouterr().out.rstrip("\n").splitlines()[-1]
     if verdict == "FAIL" and gating:
-        assert "gating criteria FAILED across the validation runs" in err
-        assert ("exit 0 without --strict" in err) != strict
+        assert last.startswith("overall: FAIL - ") and "gating verdict(s) FAILED: closed_loop_stable" in last
+        assert ("exit 0 without --strict" in last) != strict
     else:
-        assert "all gating verdicts PASS" in err
+        assert last.startswith("overall: PASS - every gating verdict passes in ")
+        assert ("findings" in last) == (verdict == "FAIL")  # a non-gating FAIL: counted as a finding
+
+
+def test_validate_prints_one_line_per_run_then_the_summary(monkeypatch, tmp_path, capsys):
+    """Issue 25: at most ~2 lines per run plus the summary; --verbose restores every verdict line."""
+    from harness.cli.validate import validate_jobs
+    _fake_validate(monkeypatch, tmp_path, "FAIL", True)
+    n = len(validate_jobs(tmp_path))
+    assert main(["validate", "--out", str(tmp_path / "a")]) == 0
+    out = capsys.readouterr().out.splitlines()
+    runs = [line for line in out if "completed" in line]
+    assert len(runs) == n and all(("PASS 2  findings 1" if "-no-limiter " in line else  # the ablation: findings
+                                   "PASS 2  FAIL 1 [closed_loop_stable]") in line for line in runs), out[:3]
+    scenarios = n // 2  # then the report's two lines; the summary: a blank line, a title, a header, a rule,
+    assert len(out) == n + 2 + 4 + scenarios + 1, out  # one row per scenario; the overall line
+    row = next(line for line in out if line.strip().startswith("alpha-pulse "))
+    assert row.split()[1:] == ["FAIL", "1", "FAIL", "1"], row
+    assert main(["validate", "--out", str(tmp_path / "b"), "--verbose"]) == 0
+    verbose = capsys.readouterr().out
+    assert verbose.count("PASS  Fig. 2    synthetic") == 2 * (n - 2) and "general criteria: 0/1 PASS (1 FAIL)" in verbose
+
+
+def test_validate_only_no_report_no_pdf(monkeypatch, tmp_path, capsys):
+    reported = []
+    _fake_validate(monkeypatch, tmp_path, "PASS", True, reported)
+    assert main(["validate", "--out", str(tmp_path / "a"), "--only", "alpha-pulse,vv-roll-rudder-failure*",
+                 "--no-pdf"]) == 0
+    out = capsys.readouterr().out
+    flown = sorted({line.split("]")[1].split()[0] for line in out.splitlines() if "completed" in line})
+    assert flown == ["alpha-pulse", "vv-roll-rudder-failure", "vv-roll-rudder-failure-identified",
+                     "vv-roll-rudder-failure-no-limiter", "vv-roll-rudder-failure-unknown"], flown
+    assert "in 10 run(s)" in out and reported == [{"workers": 2, "pdf": False, "progress": reported[0]["progress"]}]
+    assert main(["validate", "--out", str(tmp_path / "b"), "--only", "beta-pulse", "--no-report"]) == 0
+    assert len(reported) == 1 and "report:" not in capsys.readouterr().out
+
+
+@pytest.mark.parametrize("only,message", [("no-such*", "--only 'no-such*': matches none of validate's scenarios"),
+                                          ("alpha-pulse,", "--only 'alpha-pulse,': expected comma-separated")])
+def test_validate_only_matching_nothing_exits_2_in_one_line(only, message, tmp_path, capsys):
+    assert main(["validate", "--out", str(tmp_path), "--only", only]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(f"error: {message}") and err.count("\n") == 1, err
+    assert not any(tmp_path.iterdir())  # refused before anything is written
+
+
+@pytest.mark.slow
+def test_validate_terminal_on_real_runs_is_two_lines_per_run_at_most(tmp_path, capsys):
+    """Issue 25's "done when", on the alpha pulse flown on both plants (--only, --no-report): each run one
+    line (two if it did not complete), then the summary table and the overall line."""
+    assert main(["validate", "--out", str(tmp_path), "--only", "alpha-pulse", "--no-report"]) == 0
+    out = capsys.readouterr().out.splitlines()
+    runs = [line for line in out if line.startswith("[")]
+    assert len(runs) == 2 and all(" alpha-pulse " in line and " completed  PASS " in line for line in runs), out
+    summary = out[out.index(next(line for line in out if line.startswith("summary"))):]
+    assert len(out) <= 2 * len(runs) + len(summary) and len(summary) == 5, out
+    assert summary[-1].startswith("overall: PASS - every gating verdict passes in 2 run(s)"), summary
+    assert re.fullmatch(r"  alpha-pulse +PASS(, \d+ findings)? +PASS(, \d+ findings)?", summary[3]), summary

@@ -8,7 +8,7 @@ from pathlib import Path
 
 from harness import scenario as scen
 from harness.cli.args import UserError
-from harness.cli.printing import gating_failures_of, print_claims, progress_line, say_failures
+from harness.cli.printing import gating_failures_of, overall_line, print_claims, progress_line, say_failures
 
 
 def _resolve(name: str) -> scen.Scenario:
@@ -182,6 +182,7 @@ def cmd_fly(args) -> int:
     for plant in plants:  # every plant's folder usable before the first one flies
         rundir.claim(out / plant, force=args.force).close()
     failed = crashed = False  # a run that crashed exits 1 even without --strict
+    all_gating, lost = [], []
     for plant in plants:
         print(f"flying {s.label or s.name} on {plant} ...", file=sys.stderr)
         try:
@@ -198,6 +199,12 @@ def cmd_fly(args) -> int:
                   f"{'' if args.strict else ' (exit 0 without --strict)'} ***", file=sys.stderr)
         failed |= result.status != "completed" or bool(gating) or not judged
         crashed |= result.status == "error"
+        all_gating += gating
+        if result.status != "completed" or not judged:
+            why = result.status if result.status != "completed" else "nothing judged"
+            lost.append(f"{s.label or s.name} on {plant}: {why}")
+    print(overall_line(all_gating, len(plants), lost, False, f"on {' and '.join(plants)}",
+                       "" if args.strict else "(exit 0 without --strict)"))
     return 1 if (crashed or (args.strict and failed)) else 0
 
 

@@ -84,3 +84,67 @@ def say_failures(failures: list, where: str) -> None:
     if failures:
         print(f"*** {len(failures)} gating criteria FAILED {where}: "
               f"{', '.join(sorted({c.claim_id for c in failures}))} ***", file=sys.stderr)
+
+
+def _count_marks(verdicts) -> dict:
+    marks = [word(c) for c in verdicts]
+    return {m: marks.count(m) for m in ("PASS", "FAIL", "FIND", "INFO", "N/A ")}
+
+
+def counts_text(verdicts) -> str:
+    """"PASS 27  FAIL 2 [id, id]  findings 3  info 1  n/e 2": the gating FAILs named, the rest counted."""
+    n = _count_marks(verdicts)
+    failed = sorted({c.claim_id for c in verdicts if word(c) == "FAIL"})
+    parts = [f"PASS {n['PASS']}"] + ([f"{_paint('FAIL', sys.stdout)} {n['FAIL']} [{', '.join(failed)}]"] if failed else [])
+    parts += [f"{label} {n[m]}" for m, label in (("FIND", "findings"), ("INFO", "info"), ("N/A ", "n/e")) if n[m]]
+    return "  ".join(parts)
+
+
+def run_line(result, verdicts, name_width: int = 0) -> list[str]:
+    """What `validate` prints as a run finishes: one line (scenario, plant, status, verdict counts and
+    the gating FAILs' ids); a second, the run's message, when it did not complete."""
+    label = getattr(result, "label", "") or result.scenario
+    lines = [f"{label:{name_width}s}  {result.plant:6s}  {result.status:9s}  {counts_text(verdicts)}"]
+    if result.status != "completed":
+        lines.append(f"    {result.message}  ({result.out_dir})")
+    return lines
+
+
+def summary_cell(result, verdicts) -> str:
+    """A run in validate's summary table: PASS, FAIL n (gating), the findings counted; or its status."""
+    if result is None:
+        return "not started"
+    if result.status not in ("completed", "diverged"):
+        return result.status
+    n = _count_marks(verdicts)
+    cell = f"FAIL {n['FAIL']}" if n["FAIL"] else ("PASS" if n["PASS"] else "nothing judged")
+    cell += "" if result.status == "completed" else " (diverged)"
+    return cell + (f", {n['FIND']} findings" if n["FIND"] else "")
+
+
+def summary_table(cells: dict, plants) -> list[str]:
+    """cells: {(scenario label, plant): text} -> the lines of a scenario x plant table."""
+    names = list(dict.fromkeys(name for name, _ in cells))
+    width = max([len("scenario")] + [len(n) for n in names])
+    cols = {p: max([len(p)] + [len(cells.get((n, p), "")) for n in names]) for p in plants}
+    head = (f"{'scenario':{width}s}  " + "  ".join(f"{p:{cols[p]}s}" for p in plants)).rstrip()
+    return [head, "-" * len(head)] + [(f"{n:{width}s}  " + "  ".join(f"{cells.get((n, p), '-'):{cols[p]}s}"
+                                                                for p in plants)).rstrip() for n in names]
+
+
+def overall_line(gating: list, runs: int, lost: list, interrupted: bool, where: str, note: str = "",
+                 findings: int = 0) -> str:
+    """The last line of `fly` and `validate`: PASS, FAIL or INCOMPLETE, and why (printed on stdout).
+    gating: the gating FAILs; lost: the runs that did not complete ("label on plant: status");
+    note: what a FAIL does to the exit status, e.g. "(exit 0 without --strict)"."""
+    if interrupted:
+        return f"overall: INCOMPLETE (interrupted) - {runs} run(s) finished {where}"
+    if gating or lost:
+        why = []
+        if gating:
+            why.append(f"{len(gating)} gating verdict(s) FAILED: {', '.join(sorted({c.claim_id for c in gating}))}")
+        if lost:
+            why.append(f"{len(lost)} run(s) did not complete: {', '.join(lost)}")
+        return f"overall: {_paint('FAIL', sys.stdout)} - {'; '.join(why)} {where}" + (f" {note}" if note else "")
+    extra = f"; {findings} findings (FIND: not gating)" if findings else ""
+    return f"overall: {_paint('PASS', sys.stdout)} - every gating verdict passes in {runs} run(s) {where}{extra}"

@@ -9,10 +9,12 @@ from pathlib import Path
 from harness.cli.args import UserError
 
 
-def build_report_into(run_dirs: list[Path], out: Path, workers: int | None = None) -> tuple[Path, Path | None]:
+def build_report_into(run_dirs: list[Path], out: Path, workers: int | None = None, pdf: bool = True,
+                      progress=None) -> tuple[Path, Path | None]:
     """build_report into a fresh temporary folder beside ``out``, then each file renamed into ``out``:
     an earlier report is replaced whole or not at all (never a half-written PDF). ``workers``:
-    processes drawing the figures (default: the CPUs available)."""
+    processes drawing the figures (default: the CPUs available); ``pdf``: False for the HTML alone;
+    ``progress``: called with a line as each stage starts (reports.build.build_report)."""
     import shutil
     import tempfile
 
@@ -21,10 +23,13 @@ def build_report_into(run_dirs: list[Path], out: Path, workers: int | None = Non
     rundir.ensure_folder(out)
     tmp = Path(tempfile.mkdtemp(prefix=".report-", dir=out))
     try:
-        built = build_report(run_dirs, tmp, workers=workers)
+        built = build_report(run_dirs, tmp, workers=workers, pdf=pdf, progress=progress)
         final = []
         for path in built:
-            if path is None:  # no PDF on this machine (build_report said why)
+            if path is None:  # no PDF (--no-pdf, or none on this machine: build_report said why)
+                stale = out / built[0].with_suffix(".pdf").name  # an earlier run's PDF beside this HTML
+                if stale.is_file() and not stale.is_symlink():
+                    stale.unlink()
                 final.append(None)
                 continue
             target = out / path.name

@@ -4,12 +4,13 @@ from __future__ import annotations
 
 import json
 import sys
+import time
 from pathlib import Path
 
 from harness import metrics
 from harness import scenario as scen
 from harness.cli.args import UserError
-from harness.cli.printing import gating_failures_of, print_claims, say_failures
+from harness.cli.printing import overall_line, print_claims, run_line, summary_cell, summary_table, word
 from harness.cli.runs import build_report_into
 
 PAPER_SCENARIOS = ("vv-roll-rudder-failure", "alpha-pulse", "beta-pulse")
@@ -91,10 +92,26 @@ def _claim_folders(jobs, out: Path, force: bool) -> None:
         job.log_path.unlink(missing_ok=True)
 
 
+def select_jobs(jobs: list, only: str | None) -> list:
+    """The jobs whose scenario name matches one of ``only``'s comma-separated shell patterns
+    (fnmatch: alpha-pulse, 'vv-roll*'); all of them without --only. A pattern matching none: UserError."""
+    import fnmatch
+    if only is None:
+        return jobs
+    patterns = [p.strip() for p in only.split(",")]
+    if not all(patterns):
+        raise UserError(f"--only {only!r}: expected comma-separated scenario names or patterns, e.g. 'alpha-pulse,vv-roll*'")
+    names = list(dict.fromkeys(j.scenario.name for j in jobs))
+    for p in patterns:
+        if not fnmatch.filter(names, p):
+            raise UserError(f"--only {p!r}: matches none of validate's scenarios ({', '.join(names)})")
+    return [j for j in jobs if any(fnmatch.fnmatchcase(j.scenario.name, p) for p in patterns)]
+
+
 def cmd_validate(args) -> int:
     from harness import rundir
     out = Path(args.out)
-    jobs = validate_jobs(out)
+    jobs = select_jobs(validate_jobs(out), args.only)
     lock = rundir.lock_folder(out)  # a second validate into --out (--force or not) is refused, with our pid
     try:
         return _validate(args, out, jobs)
@@ -102,26 +119,49 @@ def cmd_validate(args) -> int:
         lock.close()
 
 
+def verdicts_of(r) -> list:
+    """The verdicts validate judges a run on (metrics.ClaimResult): its paper claims and general
+    criteria; the ablation: every one of those as a finding, and its limiter-matters claim gating."""
+    import dataclasses
+    verdicts = list(r.claims) + list(getattr(r, "criteria", ()))
+    if not r.scenario.endswith(ABLATION_SUFFIX):
+        return verdicts
+    claim = _ablation_claim(r)
+    return [dataclasses.replace(c, gating=False) for c in verdicts] + ([claim] if claim else [])
+
+
+def _report_progress(t0: float):
+    """validate's report phase: a line on stderr as each stage starts, with the time since ``t0``
+    (time.monotonic, s)."""
+
+    def say(line: str) -> None:
+        print(f"report [{time.monotonic() - t0:4.0f} s]: {line} ...", file=sys.stderr, flush=True)
+    return say
+
+
 def _validate(args, out: Path, jobs) -> int:
+    from harness.criteria import gating_failures
     from harness.execute import run_jobs
     from harness.progress import ValidateProgress
     _claim_folders(jobs, out, args.force)
     print(f"validating: {len(jobs)} runs into {out}/runs with {args.workers} worker processes "
           f"(their output: {out}/logs) ...", file=sys.stderr)
-    display = ValidateProgress(jobs, _validate_summary)
+    judged = {}  # out_dir -> the run's verdicts (the ablation's claim read from its history once)
+
+    def verdicts(r):
+        if r.out_dir not in judged:
+            judged[r.out_dir] = verdicts_of(r)
+        return judged[r.out_dir]
+    width = max(len(j.scenario.label or j.scenario.name) for j in jobs)
+    display = ValidateProgress(jobs, _validate_summary if args.verbose else lambda r: run_line(r, verdicts(r), width))
     try:
         outcome = run_jobs(jobs, args.workers, force=args.force, on_start=display.on_start,
                            on_progress=display.on_progress, on_done=display.on_done)
     finally:
         display.close()
     results = outcome.results
-    gating = []  # the ablation gates only on its own claim; "beyond the paper" runs never gate
-    for r in results:
-        if r.scenario.endswith(ABLATION_SUFFIX):
-            claim = _ablation_claim(r)
-            gating += [] if claim is None or claim.passed else [claim]
-        else:
-            gating += gating_failures_of(r)
+    # the ablation gates only on its own claim; "beyond the paper" runs never gate
+    gating = [c for r in results for c in gating_failures(verdicts(r))]
     for r in results:
         if r.status == "error":
             _record_lost_run(Path(r.out_dir), r.message)
@@ -129,18 +169,38 @@ def _validate(args, out: Path, jobs) -> int:
     if outcome.interrupted:
         print(f"interrupted: {len(outcome.not_started)} run(s) not started, "
               f"{sum(r.status == 'interrupted' for r in results)} ended early", file=sys.stderr)
-    if reportable:
-        html, pdf = build_report_into(reportable, out / "report", workers=args.workers)
-        print(f"report: {html}\n        {pdf or 'no PDF (see above)'}")
+    if reportable and not args.no_report:
+        t0 = time.monotonic()
+        html, pdf = build_report_into(reportable, out / "report", workers=args.workers, pdf=not args.no_pdf,
+                                      progress=_report_progress(t0))
+        print(f"report: {html}\n        {pdf or ('no PDF (--no-pdf)' if args.no_pdf else 'no PDF (see above)')}"
+              f"  ({time.monotonic() - t0:.0f} s)")
     errors = [r for r in results if r.status == "error"]
     for r in errors:
         print(f"error: {r.scenario} on {r.plant}: {r.message}", file=sys.stderr)
+    _print_summary(jobs, results, verdicts)
+    lost = [f"{r.label or r.scenario} on {r.plant}: {r.status}" for r in results if r.status != "completed"]
+    findings = sum(word(c) == "FIND" for r in results for c in verdicts(r))
+    print(overall_line(gating, len(results), lost, outcome.interrupted, GATING_WORDS,
+                       "" if args.strict else "(exit 0 without --strict)", findings))
     if outcome.interrupted:
         return 130
-    say_failures(gating, "across the validation runs" + ("" if args.strict else " (exit 0 without --strict)"))
-    if not gating:
-        print("all gating verdicts PASS (paper claims of the paper scenarios, general criteria)", file=sys.stderr)
     return 1 if errors or (args.strict and gating) else 0
+
+
+GATING_WORDS = "(gating: the paper's claims and general criteria of the paper's scenarios, the limiter ablation's claim)"
+
+
+def _print_summary(jobs, results, verdicts) -> None:
+    """The scenario x plant table on stdout: each run's PASS / FAIL n and findings, or its status."""
+    by_dir = {r.out_dir: r for r in results}
+    cells = {}
+    for j in jobs:
+        r = by_dir.get(str(j.out_dir))
+        cells[(j.scenario.label or j.scenario.name, j.plant)] = summary_cell(r, verdicts(r) if r else [])
+    print("\nsummary (FAIL n: gating verdicts failed; findings do not gate; the report or --verbose has every verdict):")
+    for line in summary_table(cells, list(dict.fromkeys(j.plant for j in jobs))):
+        print(f"  {line}")
 
 
 def _record_lost_run(out_dir: Path, message: str) -> None:
@@ -166,4 +226,11 @@ def register(sub) -> None:
                    help="exit 1 if any gating verdict fails: the paper's claims of the paper's scenarios, their "
                         "general criteria, the limiter ablation's claim; 'beyond the paper' runs are findings, "
                         "never gating. Without --strict: exit 0 (1 only on a crashed run) and say how many failed")
+    p.add_argument("--verbose", action="store_true",
+                   help="print every verdict of every run as it finishes (default: one line per run)")
+    p.add_argument("--only", default=None, metavar="PATTERN",
+                   help="fly only the scenarios matching PATTERN: names or shell patterns, comma-separated "
+                        "(e.g. 'alpha-pulse,vv-roll*'; the ablation is vv-roll-rudder-failure-no-limiter)")
+    p.add_argument("--no-report", action="store_true", help="fly and judge the runs; build no report")
+    p.add_argument("--no-pdf", action="store_true", help="build the HTML report only (no PDF)")
     p.set_defaults(func=cmd_validate)
