@@ -5,6 +5,7 @@ import dataclasses
 import math
 
 import pandas as pd
+import pytest
 
 from harness import scenario as scen
 from harness.campaign import profile
@@ -35,3 +36,25 @@ def test_the_bench_builds_its_cases():
     from harness.campaign import bench
     campaign, case = bench._roll(0.4, plant="jsbsim")
     assert case.plant == "jsbsim" and case.scenario_raw["failures"][0]["fraction"] == 0.4
+
+
+def test_the_bench_prints_the_table_of_the_current_tree(capsys):
+    """What ``vvroll campaign bench`` prints first: the reference, each part, the total and the ratio."""
+    s = dataclasses.replace(scen.resolve("vv-roll-rudder-failure"), duration_s=0.6)
+    totals = profile.print_table(("truth",), s)
+    out = capsys.readouterr().out
+    assert set(totals) == {"truth"} and totals["truth"] > 0
+    for line in ("JSBSim's stock f16", "0.6-s campaign run (truth", "controller step", "controller set-up",
+                 "frozen-time modes", "judging", "rest of the loop", "x JSBSim's f16"):
+        assert line in out, line
+
+
+@pytest.mark.slow
+def test_vvroll_campaign_bench_runs(capsys):
+    """The whole command, 2 runs per configuration: the table, runs/hour per plant and workers, overheads."""
+    from harness.cli import main
+    assert main(["campaign", "bench", "2"]) == 0
+    out = capsys.readouterr().out
+    for line in ("CPU per part", "truth   1 worker", "jsbsim  2 workers", "speed-up", "per-run overheads",
+                 "Dask round trip"):
+        assert line in out, line

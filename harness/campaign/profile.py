@@ -9,8 +9,8 @@ per run, inside "rest of the loop"):
                       state conversion, checks; the fdm is wrapped in a forwarding proxy to time
                       ``run``, which adds to "the rest"); for the truth plant into the actuator
                       model and the rest (the RK4 of Eqs. (1)-(7));
-  controller step     ``RecedingHorizonController.step`` (500 per run);
-  controller set-up   building the law (its CVXPY limiter, reused per worker: harness.reuse);
+  controller step     the law's ``step`` (controller.law.RecedingHorizonController.step, 500 per run);
+  controller set-up   building the law (harness.laws.build; its CVXPY limiter reused per worker: harness.reuse);
   frozen-time modes   the modes row (controller.analysis, margins; every modes_every_s);
   table writing       none in a campaign row (no CSV); the same record written as a run folder
                       (CSV + JSON, fsynced) is timed beside it, for a folder run;
@@ -87,7 +87,7 @@ def profile_run(scenario, plant: str, modes_every_steps: int = 10) -> tuple[dict
     """({part: CPU s}, total CPU s, the record) of one run of ``scenario`` flown as a campaign row
     (harness.run.fly_record), each part timed as above."""
     from aircraft import extraction
-    from harness import judging, reuse, run, writers
+    from harness import judging, laws, reuse, run, writers
     timed = _Timed()
     real_setup = run._setup
 
@@ -103,8 +103,7 @@ def profile_run(scenario, plant: str, modes_every_steps: int = 10) -> tuple[dict
 
     with contextlib.ExitStack() as stack:
         stack.enter_context(_patched(run, "_setup", setup))
-        stack.enter_context(_patched(run, "RecedingHorizonController",
-                                     timed.wrap("controller set-up", run.RecedingHorizonController)))
+        stack.enter_context(_patched(laws, "build", timed.wrap("controller set-up", laws.build)))
         stack.enter_context(_patched(run, "_modes_row", timed.wrap("frozen-time modes", run._modes_row)))
         stack.enter_context(_patched(judging, "judge", timed.wrap("judging", judging.judge)))
         stack.enter_context(_patched(reuse, "extract", timed.wrap("derivative extraction", extraction.extract)))
@@ -189,12 +188,15 @@ def table(plant: str, scenario=None, modes_every_steps: int = 10,
     return rows, total, folder_write_cpu(record)
 
 
-def print_table(plants=("truth", "jsbsim")) -> dict:
-    """Print the per-part table of each plant and the reference; returns {plant: total CPU s}."""
+def print_table(plants=("truth", "jsbsim"), scenario=None) -> dict:
+    """Print the per-part table of each plant and the reference; returns {plant: total CPU s}.
+    ``scenario``: the run to time (default the paper's 5-s roll with the rudder failure)."""
+    from harness import scenario as scen
+    s = scenario or scen.resolve("vv-roll-rudder-failure")
     totals, refs = {}, [jsbsim_reference_cpu()]
     tables = {}
     for plant in plants:  # the reference measured between the runs too: the least disturbed of all
-        tables[plant] = table(plant)
+        tables[plant] = table(plant, s)
         refs.append(jsbsim_reference_cpu())
     ref = min(refs)
     print(f"JSBSim's stock f16 with its FCS, straight and level at 10,000 ft / M 0.7, {REFERENCE_STEPS} steps at "
@@ -203,8 +205,7 @@ def print_table(plants=("truth", "jsbsim")) -> dict:
     for plant in plants:
         rows, total, folder = tables[plant]
         totals[plant] = total
-        print(f"\n5-s campaign run ({plant}, the paper's roll with the rudder failure, modes every 0.1 s), "
-              f"warm, CPU per part:")
+        print(f"\n{s.duration_s:g}-s campaign run ({plant}, {s.name}, modes every 0.1 s), warm, CPU per part:")
         print(f"  {'part':28s} {'CPU s':>8s} {'share':>6s}")
         for name, sec in rows:
             indent = "  - " if name.startswith("plant: ") else "  "
