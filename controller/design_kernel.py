@@ -4,7 +4,7 @@ and zero-order-hold discretization with the actuators (Sec. IV A).
 The same equations as the Python references it is tested equal to (tests/test_design_kernel.py):
 :func:`controller.linearization.linearize` (A = d f11/d X1, B1, c = f11 + f12 - A X1 from
 :mod:`aircraft.reduced_model`) and :func:`controller.design_model.discretize` (e^(big dt) of the
-12x12 augmented matrix, the compiled expm of controller.riccati). Those references stay what the
+12x12 augmented matrix, the compiled expm of controller.matrix_kernels). Those references stay what the
 truth plant integrates, what analysis and identification use, and what this is checked against;
 this copy exists because in Python the two calls cost ~24 us of the ~130 us control step (attribute
 look-ups, small-array building) and here ~7 us.
@@ -25,7 +25,7 @@ from aircraft.derivatives import DerivativeSet
 from controller.compiled import interruptible
 from controller.design_model import N_ACT, N_FAST, N_XI, DiscreteModel
 from controller.linearization import Linearization
-from controller.riccati import expm
+from controller.matrix_kernels import expm
 
 COEFFICIENTS = ("c_l_pq", "c_l_qr", "c_l_p", "c_l_r", "c_l_beta", "c_l_da", "c_l_dr",
                 "c_m_pr", "c_m_p2", "c_m_0", "c_m_alpha", "c_m_q", "c_m_de", "c_m_t",

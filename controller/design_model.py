@@ -5,7 +5,7 @@ Continuous 8-state model xi = (P, Q, R, alpha, beta, de, da, dr):
 with u the actuator commands (rad). Discretized by zero-order hold at dt: the
 matrix exponential of the augmented [[Ac, Bc, cc], [0, 0, 0]] (the intercept is a
 constant input), giving xi_{k+1} = Ad xi_k + Bd u_k + cd. The exponential is the compiled
-Pade / scaling-and-squaring one of controller.riccati (equal to scipy.linalg.expm to rounding).
+Pade / scaling-and-squaring one of controller.matrix_kernels (equal to scipy.linalg.expm to rounding).
 """
 
 from __future__ import annotations
@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from controller.linearization import Linearization
-from controller.riccati import expm_checked as expm
+from controller.matrix_kernels import expm_checked as expm
 
 N_FAST = 5
 N_ACT = 3

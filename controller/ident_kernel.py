@@ -1,6 +1,6 @@
 """The filter-error estimator's per-step arithmetic, compiled (numba): one call per channel per step.
 
-:class:`controller.ident_ekf._ChannelFilter` keeps the Python reference (``f_jac``, ``step_reference``,
+:class:`controller.ident_channel.ChannelFilter` keeps the Python reference (``f_jac``, ``step_reference``,
 ``forget_reference``); these kernels compute the same equations (tested equal to 1e-12) in a few tens of
 microseconds instead of ~0.4 ms. Equations and units: controller.ident_ekf's docstring.
 
@@ -144,7 +144,7 @@ def _step(kind, x, P, u0, u1, c, z, H, meas_var, Q_kin, Q_gust, gust_scale, dt, 
 
 @njit(cache=True)
 def _forget(x, P, nx, lam, prior_info, prior_info_theta0):
-    """Stabilized forgetting of the parameter block (controller.ident_ekf._ChannelFilter.forget_reference)."""
+    """Stabilized forgetting of the parameter block (controller.ident_channel.ChannelFilter.forget_reference)."""
     ptt = P[nx:, nx:].copy()
     pxt = P[:nx, nx:].copy()
     info = np.linalg.inv(ptt)

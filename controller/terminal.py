@@ -26,7 +26,7 @@ from scipy.linalg import solve_discrete_are
 from controller.compiled import interruptible
 from controller.design_model import N_ACT, N_FAST, N_XI, DiscreteModel
 from controller.linearization import Linearization
-from controller.riccati import _mm, _mtm, lu_solve
+from controller.matrix_kernels import lu_solve, mm, mtm
 
 TRACKED_ROWS = (0, 3, 4)  # P, alpha, beta in xi
 N_Z = 3
@@ -140,9 +140,9 @@ def _doubling(phi, gamma, q, r, s, tol, max_iter):
     a = phi.copy()
     h = q.copy()
     g = np.zeros((n, n))
-    _mm(gamma, r_inv_st, a, -1.0, 1.0)
-    _mm(s, r_inv_st, h, -1.0, 1.0)
-    _mm(gamma, r_inv_gt, g, 1.0, 0.0)
+    mm(gamma, r_inv_st, a, -1.0, 1.0)
+    mm(s, r_inv_st, h, -1.0, 1.0)
+    mm(gamma, r_inv_gt, g, 1.0, 0.0)
     w = np.empty((n, n))
     ag = np.empty((n, 2 * n))
     hwa = np.empty((n, n))
@@ -150,7 +150,7 @@ def _doubling(phi, gamma, q, r, s, tol, max_iter):
     wga = np.empty((n, n))
     a_next = np.empty((n, n))
     for _ in range(max_iter):
-        _mm(g, h, w, 1.0, 0.0)
+        mm(g, h, w, 1.0, 0.0)
         for i in range(n):
             w[i, i] += 1.0
         ag[:, :n] = a
@@ -158,11 +158,11 @@ def _doubling(phi, gamma, q, r, s, tol, max_iter):
         wag = lu_solve(w, ag)  # W^-1 [A G], W = I + G H (w and ag overwritten)
         wa = np.ascontiguousarray(wag[:, :n])
         wg = np.ascontiguousarray(wag[:, n:])
-        _mm(h, wa, hwa, 1.0, 0.0)
-        _mtm(a, hwa, dh, 1.0, 0.0)  # A' H W^-1 A
-        _mm(a, wg, wga, 1.0, 0.0)
-        _mm(wga, np.ascontiguousarray(a.T), g, 1.0, 1.0)  # G + A W^-1 G A'
-        _mm(a, wa, a_next, 1.0, 0.0)
+        mm(h, wa, hwa, 1.0, 0.0)
+        mtm(a, hwa, dh, 1.0, 0.0)  # A' H W^-1 A
+        mm(a, wg, wga, 1.0, 0.0)
+        mm(wga, np.ascontiguousarray(a.T), g, 1.0, 1.0)  # G + A W^-1 G A'
+        mm(a, wa, a_next, 1.0, 0.0)
         a[:] = a_next
         big_dh = 0.0
         big_h = 0.0

@@ -1,4 +1,4 @@
-"""The compiled per-step kernels (controller/riccati.py) against their references: the matrix
+"""The compiled per-step kernels (controller/riccati.py, controller/matrix_kernels.py) against their references: the matrix
 exponential against scipy.linalg.expm, the Riccati horizon LQ against the condensed normal
 equations (HorizonLQ.solve_dense), which tests/test_controller.py checks against an independent QP."""
 
@@ -11,7 +11,7 @@ import scipy.linalg
 from controller.design_model import discretize
 from controller.linearization import linearize
 from controller.lq import HorizonLQ
-from controller.riccati import expm
+from controller.matrix_kernels import expm
 from controller.settings import ControllerSettings
 
 FIELDS = ("u_rad", "du_dr", "rates_rad_s", "drates_dr", "deflections_rad", "ddefl_dr")
@@ -87,7 +87,7 @@ def test_a_signal_during_a_kernel_call_stays_a_keyboard_interrupt():
     import gc
     import signal
 
-    from controller import riccati
+    from controller import matrix_kernels, riccati
 
     class Stop(KeyboardInterrupt):
         pass
@@ -109,7 +109,7 @@ def test_a_signal_during_a_kernel_call_stays_a_keyboard_interrupt():
             try:
                 for _ in range(10 ** 6):
                     riccati.horizon(*args)
-                    riccati.expm_checked(np.zeros((12, 12)))
+                    matrix_kernels.expm_checked(np.zeros((12, 12)))
             except BaseException as exc:  # noqa: BLE001 - the point is which exception arrives
                 caught.append(type(exc))
     finally:
