@@ -1,34 +1,36 @@
-"""Campaign report: reads a campaign folder's rows.parquet and campaign.json (never runs physics).
+"""Campaign report: reads a campaign folder's rows.parquet and campaign.json (never runs physics);
+writes report.html and report.pdf, as the run report does.
 
-Envelope maps (the first two grid axes, altitude x Mach when present: least damping and
-pass/fail per criterion, untrimmable / diverged / error cells shown as such, the base
-scenario's design point marked), distributions of each criterion over the dispersions with its
-pass threshold, the worst cases with their parameters and the command to re-fly each, and for a
-worst-case search its convergence (best margin vs runs) beside the Monte Carlo's running best
-margin of the same criterion when a Monte Carlo campaign over the same box is given with it.
-Rendered by reports.render (HTML and PDF).
+The banner counts the rows as the terminal does (reports.campaign_text): pass every criterion, pass
+every gating criterion (a non-gating one fails), fail a gating criterion, and the rest by status.
+Then the definition, the envelope maps (reports.campaign_maps), the Monte Carlo distributions, pass
+rates with 95 % Wilson intervals and sensitivity plots (reports.campaign_mc), for a worst-case search
+its convergence (best margin vs runs) beside the Monte Carlo's running best margin of the same
+criterion when a Monte Carlo campaign over the same box is given with it, and the worst cases per
+failing criterion with the command to re-fly each. Rendered by reports.render (HTML and PDF).
 """
 
 from __future__ import annotations
 
 import datetime as dt
 import json
-import math
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 import pyarrow as pa
 import pyarrow.parquet as pq
-from matplotlib.colors import ListedColormap
 from matplotlib.figure import Figure as MplFigure
 
+from reports.campaign_maps import envelope_section
+from reports.campaign_mc import distributions_section, mark
+from reports.campaign_text import FAIL_GATING, PASS_ALL, outcome_counts, outcome_text, params_text
 from reports.document import FAIL, PASS, WARN, BannerLine, Cell, Document, Figure, Section, Table
 from reports.plots import escape, png_b64
 
-STATUS_MARK = {"untrimmable": "U", "diverged": "D", "error": "E", "interrupted": "I"}
 WORST_N = 10
-MIN_DAMPING_THRESHOLD = 0.1  # harness.metrics.MIN_DAMPING; read from the rows' criteria when present
+WORST_PER_CRITERION = 5
+LOST = ("diverged", "error", "interrupted")
 
 
 class CampaignInputError(ValueError):
@@ -81,235 +83,73 @@ def criterion_frame(df: pd.DataFrame) -> pd.DataFrame:
 
 
 def _params(row) -> str:
-    return ", ".join(f"{k} = {v:.4g}" if isinstance(v, float) else f"{k} = {v}"
-                     for k, v in json.loads(row["params_json"]).items())
+    return params_text(row["params_json"])
 
 
-def _axes(spec: dict) -> tuple[str, str] | None:
-    grid = list(spec.get("grid") or {})
-    if len(grid) < 2:
-        return None
-    if "condition.mach" in grid and "condition.altitude_ft" in grid:
-        return "condition.mach", "condition.altitude_ft"
-    return grid[0], grid[1]
-
-
-def _label(path: str) -> str:
-    return {"condition.mach": "Mach", "condition.altitude_ft": "altitude (ft)"}.get(path, path)
-
-
-def _map_figure(camp: dict, plant: str, values: dict, title: str, kind: str, vmin=None, vmax=None,
-                threshold=None, unstable=None, label="least damping ratio (frozen-time closed loop)") -> MplFigure:
-    """values: (x, y) -> (number or None, status). kind "damping" (colour scale) or "verdict"."""
-    fig = MplFigure(figsize=(7.2, 5.0))
-    ax = fig.add_subplot(1, 1, 1)
-    im = _draw_map(ax, camp, values, kind, vmin, vmax, unstable)
-    cb = fig.colorbar(im, ax=ax)
-    cb.set_label(label)
-    if threshold is not None:
-        cb.ax.axhline(threshold, color="k", lw=1.5)
-    ax.set_title(escape(f"{title} — {plant}"))
-    fig.tight_layout()
-    return fig
-
-
-def _verdict_figure(camp: dict, plant: str, claims: list[str], crit: pd.DataFrame) -> MplFigure:
-    cols = 3
-    nrows = math.ceil(len(claims) / cols)
-    fig = MplFigure(figsize=(11, 3.3 * nrows))
-    for k, claim in enumerate(claims):
-        ax = fig.add_subplot(nrows, cols, k + 1)
-        _draw_map(ax, camp, _cell_values(camp, plant, claim=claim, crit=crit), "verdict", small=True)
-        ax.set_title(escape(claim), fontsize=9)
-    fig.tight_layout()
-    return fig
-
-
-def _draw_map(ax, camp: dict, values: dict, kind: str, vmin=None, vmax=None, unstable=None, small=False):
-    spec = camp["spec"]
-    xa, ya = _axes(spec)
-    xs, ys = list(spec["grid"][xa]), list(spec["grid"][ya])
-    fs = 5.5 if small else 7
-    z = np.full((len(ys), len(xs)), np.nan)
-    for (x, y), (v, _) in values.items():
-        if v is not None and np.isfinite(v):
-            z[ys.index(y), xs.index(x)] = v
-    extent = (-0.5, len(xs) - 0.5, -0.5, len(ys) - 0.5)
-    if kind == "damping":
-        im = ax.imshow(z, origin="lower", aspect="auto", cmap="RdYlGn", vmin=vmin, vmax=vmax, extent=extent)
-    else:
-        im = ax.imshow(z, origin="lower", aspect="auto", cmap=ListedColormap(["#e8a0a0", "#a8d8a8"]), vmin=0,
-                       vmax=1, extent=extent)
-    for (x, y), (v, status) in values.items():
-        i, j = xs.index(x), ys.index(y)
-        mark = f"\n{STATUS_MARK[status]}" if status in STATUS_MARK else ""
-        if not (v is not None and np.isfinite(v)):
-            ax.add_patch(_hatch(i, j))
-            text = {"untrimmable": "untrim-\nmable", "diverged": "diverged", "error": "error"}.get(status, "n/e")
-            ax.text(i, j, text, ha="center", va="center", fontsize=fs - 0.5)
-        elif kind == "damping":
-            ax.text(i, j, f"{v:.2f}{mark}", ha="center", va="center", fontsize=fs)
-        else:
-            ax.text(i, j, ("PASS" if v == 1 else "FAIL") + mark, ha="center", va="center", fontsize=fs)
-    if unstable:
-        from matplotlib.patches import Rectangle
-        for n, (x, y) in enumerate(sorted(unstable)):
-            ax.add_patch(Rectangle((xs.index(x) - 0.5, ys.index(y) - 0.5), 1, 1, fill=False, edgecolor="k", lw=2.2,
-                                   label="unstable: largest pole real part >= 0" if n == 0 else None))
-    dp = spec.get("design_point") or {}
-    key = {"condition.mach": "mach", "condition.altitude_ft": "altitude_ft"}
-    if key.get(xa) in dp and key.get(ya) in dp:
-        px = np.interp(dp[key[xa]], xs, range(len(xs)))
-        py = np.interp(dp[key[ya]], ys, range(len(ys)))
-        ax.plot([px], [py], marker="*", ms=10 if small else 18, mfc="none", mec="k", mew=1.4, ls="none",
-                label=f"design point ({dp[key[xa]]:g}, {dp[key[ya]]:g})")
-        if not small:
-            ax.legend(loc="upper left", bbox_to_anchor=(0, -0.12), fontsize=8, frameon=False, ncol=2)
-    ax.set_xticks(range(len(xs)), [f"{x:g}" for x in xs], fontsize=fs + 1)
-    ax.set_yticks(range(len(ys)), [f"{y:g}" for y in ys], fontsize=fs + 1)
-    ax.set_xlabel(escape(_label(xa)), fontsize=fs + 2)
-    ax.set_ylabel(escape(_label(ya)), fontsize=fs + 2)
-    return im
-
-
-def _hatch(i, j):
-    from matplotlib.patches import Rectangle
-    return Rectangle((i - 0.5, j - 0.5), 1, 1, facecolor="0.85", edgecolor="0.5", hatch="///", lw=0.5)
-
-
-def _cell_values(camp: dict, plant: str, column: str | None = None, claim: str | None = None,
-                 crit: pd.DataFrame | None = None) -> dict:
-    xa, ya = _axes(camp["spec"])
-    df = camp["df"]
-    out = {}
-    for _, r in df[df.plant == plant].iterrows():
-        key = (r[f"param.{xa}"], r[f"param.{ya}"])
-        if column:
-            v = r[column]
-        else:
-            c = crit[(crit.row_id == r.row_id) & (crit.claim_id == claim)]
-            v = None if c.empty or c.verdict.iloc[0] not in ("PASS", "FAIL") else float(c.verdict.iloc[0] == "PASS")
-        out[key] = (None if v is None or (isinstance(v, float) and math.isnan(v)) else v, r.status)
-    return out
-
-
-def envelope_section(camp: dict, crit: pd.DataFrame) -> Section | None:
-    if _axes(camp["spec"]) is None:
-        return None
-    df = camp["df"]
-    sec = Section("Envelope maps")
-    ld = df.least_damping[np.isfinite(df.least_damping)]
-    vmin = min(float(ld.min()) if len(ld) else 0.0, 0.0)
-    vmax = max(float(ld.max()) if len(ld) else 0.3, 0.3)
-    sec.add("Each cell is one run from the cell's trimmed level turn. U: the turn could not be trimmed there "
-            "(no run); D: the run diverged (values up to the divergence); E: the run was lost. The star is the "
-            "base scenario's design point. Least damping is the minimum over the run of the least damping "
-            f"ratio of the frozen-time closed loop (modes.csv every {camp['spec'].get('modes_every_s', 0.1):g} s); "
-            f"the criterion closed_loop_damped asks >= {_damping_threshold(crit):g}, closed_loop_stable a "
-            "largest pole real part < 0.")
-    xa, ya = _axes(camp["spec"])
-    for plant in camp["spec"]["plants"]:
-        d = df[df.plant == plant]
-        unstable = {(r[f"param.{xa}"], r[f"param.{ya}"]) for _, r in d[d.max_real_s_1_s >= 0.0].iterrows()}
-        fig = _map_figure(camp, plant, _cell_values(camp, plant, column="least_damping"), "least damping", "damping",
-                          vmin, vmax, _damping_threshold(crit), unstable)
-        n_stable = int((d.max_real_s_1_s < 0).sum())
-        sec.add(Figure(png_b64(fig), f"Least damping ratio over the grid, {plant}: black line on the colour bar = "
-                                     f"pass threshold; outlined cells are unstable at some instant of the run "
-                                     f"({len(unstable)} of {len(d)} cells; {n_stable} stable throughout)."))
-        if "least_disk_margin_db" in d and np.isfinite(d.least_disk_margin_db.astype(float)).any():
-            gm = d.least_disk_margin_db.astype(float)
-            thr = _threshold(crit, "general:disk_gain_margin", 6.0)
-            fig = _map_figure(camp, plant, _cell_values(camp, plant, column="least_disk_margin_db"),
-                              "least disk gain margin", "damping", min(float(np.nanmin(gm)), 0.0),
-                              max(float(np.nanmax(gm)), thr + 2.0), thr, unstable,
-                              label="least disk gain margin (dB), one loop at a time at the actuators")
-            sec.add(Figure(png_b64(fig), f"Least frozen-time disk gain margin over the grid, {plant}: the minimum "
-                                         "over the run and over the elevator, aileron and rudder loops, each broken "
-                                         "at its actuator command with the other two closed (controller.margins); "
-                                         f"black line = the {thr:g}-dB criterion (MIL-F-9490D); 0 where the frozen-time "
-                                         "loop is unstable. The LTI loop the law forms at each instant, not a margin "
-                                         "of the nonlinear loop."))
-        claims = sorted(set(crit[crit.plant == plant].claim_id))
-        if claims:
-            fig = _verdict_figure(camp, plant, claims, crit)
-            sec.add(Figure(png_b64(fig), f"Pass / fail of every criterion over the grid, {plant} (n/e: not evaluated)."))
-    return sec
-
-
-def _threshold(crit: pd.DataFrame, claim_id: str, default: float) -> float:
-    c = crit[crit.claim_id == claim_id]
-    return float(c.threshold.iloc[0]) if len(c) else default
-
-
-def _damping_threshold(crit: pd.DataFrame) -> float:
-    c = crit[crit.claim_id == "closed_loop_damped"]
-    return float(c.threshold.iloc[0]) if len(c) else MIN_DAMPING_THRESHOLD
-
-
-def distributions_section(camp: dict, crit: pd.DataFrame) -> Section | None:
-    df = camp["df"]
-    if not (df.kind == "dispersion").any():
-        return None
-    sec = Section("Distributions over the dispersions")
-    sec.add(f"{int((df.kind == 'dispersion').sum())} Monte Carlo runs; each histogram is one criterion's measured "
-            "value over the runs that evaluated it, the red line its pass threshold.")
-    d = crit[crit.row_id.isin(df.row_id[df.kind == "dispersion"])]
-    rows = []
-    for (plant, claim), g in d.groupby(["plant", "claim_id"], sort=True):
-        vals = g.value[np.isfinite(g.value)]
-        fails = int((g.verdict == "FAIL").sum())
-        rows.append([plant, claim, f"{g.op.iloc[0]} {g.threshold.iloc[0]:g} {g.unit.iloc[0]}",
-                     f"{vals.min():.4g}" if len(vals) else "-", f"{vals.median():.4g}" if len(vals) else "-",
-                     f"{vals.max():.4g}" if len(vals) else "-",
-                     Cell(f"{fails} / {len(g)}", FAIL if fails else PASS, True)])
-    sec.add(Table(["plant", "criterion", "pass if", "min", "median", "max", "FAIL / runs"], rows,
-                  caption="Criteria over the dispersions"))
-    claims = sorted(set(d.claim_id))
-    for plant in sorted(set(d.plant)):
-        n = len(claims)
-        cols = 3
-        fig = MplFigure(figsize=(10, 2.4 * math.ceil(n / cols)))
-        for k, claim in enumerate(claims):
-            ax = fig.add_subplot(math.ceil(n / cols), cols, k + 1)
-            g = d[(d.plant == plant) & (d.claim_id == claim)]
-            vals = g.value[np.isfinite(g.value)]
-            if len(vals):
-                ax.hist(vals, bins=20, color="tab:blue", alpha=0.8)
-            ax.axvline(g.threshold.iloc[0], color="tab:red", lw=1.5)
-            ax.set_title(escape(claim), fontsize=8)
-            ax.tick_params(labelsize=7)
-        fig.tight_layout()
-        sec.add(Figure(png_b64(fig), f"Distribution of each criterion over the dispersions, {plant} "
-                                     "(red: pass threshold)."))
-    return sec
+def _refly(camp: dict, row_id) -> str:
+    return f"vvroll campaign rerun {camp['path']} {int(row_id)}"
 
 
 def worst_section(camp: dict, crit: pd.DataFrame) -> Section:
+    """The worst cases: for a search, the rows by objective margin; for every campaign, the runs that
+    did not complete, then per criterion that fails somewhere its worst rows by margin (measured against
+    its own threshold, not by damping); with no FAIL anywhere, the least-damped rows."""
     df = camp["df"]
-    spec = camp["spec"]
-    search = spec.get("search")
+    search = camp["spec"].get("search")
+    sec = Section("Worst cases")
+    sec.add("Untrimmable cells are not runs (listed in the envelope maps). `vvroll campaign rerun` re-flies a row "
+            "with full history and prints the equivalent `vvroll fly` line.")
     if search:
         key, label = "objective_margin", f"{search['objective_name']} margin"
         ordered = df.assign(_k=df.objective_margin.fillna(-np.inf)).sort_values(["_k", "row_id"])
-    else:
-        key, label = "least_damping", "least damping"
-        ordered = df.assign(_k=df.least_damping.fillna(np.inf)).sort_values(["_k", "row_id"])
-        ordered = pd.concat([ordered[ordered.status.isin(["diverged", "error"])],
-                             ordered[~ordered.status.isin(["diverged", "error"])]])
-    sec = Section(f"Worst {WORST_N} cases")
-    sec.add(f"Ordered by {label} (diverged and lost runs first{'' if search else ''}); untrimmable cells are not "
-            "runs and are listed in the envelope maps. `vvroll campaign rerun` re-flies a row with full history "
-            "and prints the equivalent `vvroll fly` line.")
-    rows = []
-    for _, r in ordered[ordered.status != "untrimmable"].head(WORST_N).iterrows():
-        fails = crit[(crit.row_id == r.row_id) & (crit.verdict == "FAIL")].claim_id.tolist()
-        rows.append([Cell(str(int(r.row_id)), num=True), r.plant, Cell(r.status, PASS if r.status == "completed" else FAIL),
-                     Cell(f"{r[key]:.4g}" if np.isfinite(r[key]) else "-", num=True), _params(r),
-                     ", ".join(fails) or "-", f"vvroll campaign rerun {camp['path']} {int(r.row_id)}"])
-    sec.add(Table(["row", "plant", "status", label, "parameters", "failing criteria", "re-fly"], rows,
-                  caption=f"Worst cases of {camp['name']}"))
+        sec.add(_rows_table(camp, crit, ordered[ordered.status != "untrimmable"].head(WORST_N), key, label,
+                            f"Worst {WORST_N} cases of {camp['name']} by {label}"))
+    lost = df[df.status.isin(LOST)]
+    if len(lost):
+        sec.add(Table(["row", "plant", "status", "message", "parameters", "re-fly"],
+                      [[Cell(str(int(r.row_id)), num=True), r.plant, Cell(r.status, FAIL), r.message, _params(r),
+                        _refly(camp, r.row_id)] for _, r in lost.iterrows()],
+                      caption=f"Runs of {camp['name']} that did not complete"))
+    failing = crit[crit.verdict == "FAIL"]
+    if len(failing):
+        sec.add(_per_criterion_table(camp, crit, failing))
+    elif not search:
+        ordered = df[~df.status.isin(LOST + ("untrimmable",))]
+        ordered = ordered.assign(_k=ordered.least_damping.fillna(np.inf)).sort_values(["_k", "row_id"])
+        sec.add(_rows_table(camp, crit, ordered.head(WORST_N), "least_damping", "least damping",
+                            f"No criterion fails in {camp['name']}: the {WORST_N} least-damped runs"))
     return sec
+
+
+def _rows_table(camp, crit, rows: pd.DataFrame, key: str, label: str, caption: str) -> Table:
+    out = []
+    for _, r in rows.iterrows():
+        fails = crit[(crit.row_id == r.row_id) & (crit.verdict == "FAIL")].claim_id.tolist()
+        out.append([Cell(str(int(r.row_id)), num=True), r.plant, Cell(r.status, PASS if r.status == "completed" else FAIL),
+                    Cell(f"{r[key]:.4g}" if np.isfinite(r[key]) else "-", num=True), _params(r),
+                    ", ".join(fails) or "-", _refly(camp, r.row_id)])
+    return Table(["row", "plant", "status", label, "parameters", "failing criteria", "re-fly"], out, caption=caption)
+
+
+def _per_criterion_table(camp: dict, crit: pd.DataFrame, failing: pd.DataFrame) -> Table:
+    """Each failing criterion (gating ones first, then by how many rows fail it): its worst rows by
+    margin (criterion units; < 0 fails)."""
+    df = camp["df"].set_index("row_id")
+    order = failing.groupby("claim_id").agg(n=("row_id", "size"), gating=("gating", lambda g: bool(g.fillna(True).any())))
+    order = order.sort_values(["gating", "n"], ascending=[False, False])
+    rows = []
+    for claim, info in order.iterrows():
+        g = failing[failing.claim_id == claim].sort_values(["margin", "row_id"], na_position="first")
+        for k, (_, c) in enumerate(g.head(WORST_PER_CRITERION).iterrows()):
+            r = df.loc[c.row_id]
+            head = f"{claim} ({info.n} FAIL{'s' if info.n > 1 else ''}{'' if info.gating else ', not gating'})"
+            rows.append([head if k == 0 else "", Cell(str(int(c.row_id)), num=True), c.plant,
+                         Cell(f"{c.value:.4g} {c.unit}", FAIL if mark(c.verdict, c.gating) == "FAIL" else WARN, True),
+                         f"{c.op} {c.threshold:g}", Cell(f"{c.margin:+.4g}", num=True), _params(r),
+                         _refly(camp, c.row_id)])
+    return Table(["criterion", "row", "plant", "measured", "pass if", "margin", "parameters", "re-fly"], rows,
+                 caption=f"Worst cases of {camp['name']} per failing criterion (the {WORST_PER_CRITERION} "
+                         "smallest margins of each)")
 
 
 def _same_box(a: dict, b: dict) -> bool:
@@ -385,31 +225,36 @@ def definition_section(camp: dict) -> Section:
     return Section("Campaign definition and provenance", [Table(["", ""], rows)])
 
 
+def campaign_banner(camp: dict) -> BannerLine:
+    """The campaign's banner line: its rows counted in the words the terminal uses (campaign_text)."""
+    df = camp["df"]
+    counts = outcome_counts(df)
+    status = df.status.value_counts().to_dict()
+    details = ["status: " + ", ".join(f"{k} {v}" for k, v in sorted(status.items())),
+               "a row passes when no gating criterion fails; a non-gating FAIL is a finding (--strict ignores it)"]
+    flown = df[np.isfinite(df.least_damping)]
+    if len(flown):
+        w = flown.loc[flown.least_damping.idxmin()]
+        details.append(f"least damping {w.least_damping:.3f} at row {int(w.row_id)} ({w.plant}: {_params(w)})")
+    bad = sum(v for k, v in status.items() if k in ("error", "interrupted"))
+    css = FAIL if bad or counts[FAIL_GATING] else (PASS if counts[PASS_ALL] == len(df) else WARN)
+    return BannerLine(camp["name"], f"{len(df)} runs: {outcome_text(counts)}", css, details=details)
+
+
 def build_campaign_report(dirs: list[Path], out_dir: Path, generated: str | None = None):
-    """Write campaign.html and campaign.pdf for the campaign folders ``dirs`` into out_dir."""
+    """Write report.html and report.pdf (the run reports' names) for the campaign folders ``dirs``
+    into out_dir; return their paths (the PDF None where WeasyPrint cannot run)."""
     from reports.render import render_document
     camps = [load_campaign(Path(d)) for d in dirs]
     doc = Document(title="vvroll campaign report" if len(camps) > 1 else f"vvroll campaign: {camps[0]['name']}",
                    generated=generated or dt.datetime.now().strftime("%Y-%m-%d %H:%M"))
     for camp in camps:
-        df = camp["df"]
-        crit = criterion_frame(df)
-        status = df.status.value_counts().to_dict()
-        verdict = df.verdict.value_counts().to_dict()
-        bad = sum(v for k, v in status.items() if k in ("error", "interrupted"))
-        details = ["status: " + ", ".join(f"{k} {v}" for k, v in sorted(status.items())),
-                   "verdict: " + ", ".join(f"{k} {v}" for k, v in sorted(verdict.items()))]
-        flown = df[np.isfinite(df.least_damping)]
-        if len(flown):
-            w = flown.loc[flown.least_damping.idxmin()]
-            details.append(f"least damping {w.least_damping:.3f} at row {int(w.row_id)} ({w.plant}: {_params(w)})")
-        doc.banner.append(BannerLine(camp["name"], f"{len(df)} runs, {verdict.get('PASS', 0)} pass every criterion",
-                                     FAIL if bad else (PASS if verdict.get("PASS", 0) == len(df) else WARN),
-                                     details=details))
+        crit = criterion_frame(camp["df"])
+        doc.banner.append(campaign_banner(camp))
         chapter = Section(f"Campaign {camp['name']}", [camp["spec"].get("description", "")])
         for part in (definition_section(camp), envelope_section(camp, crit), distributions_section(camp, crit),
                      search_section(camp, [c for c in camps if c is not camp]), worst_section(camp, crit)):
             if part is not None:
                 chapter.add(part)
         doc.sections.append(chapter)
-    return render_document(doc, Path(out_dir), "campaign")
+    return render_document(doc, Path(out_dir), "report")

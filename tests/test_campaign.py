@@ -374,8 +374,8 @@ def test_builtins_load_and_the_envelope_is_6x6():
 def test_report_of_a_grid_campaign(four, tmp_path, capsys):
     _, out, _ = four
     assert main(["report", str(out), "--out", str(tmp_path / "rep")]) == 0
-    html = (tmp_path / "rep" / "campaign.html").read_text()
-    for text in ("Envelope maps", "Least damping ratio over the grid, truth", "Worst 10 cases",
+    html = (tmp_path / "rep" / "report.html").read_text()
+    for text in ("Envelope maps", "Least damping ratio over the grid, truth", "Worst cases",
                  f"vvroll campaign rerun {out} 0", "Campaign definition and provenance"):
         assert text in html, text
     assert html.count("<img") >= 2

@@ -288,7 +288,18 @@ def row_scenario(out: Path, row_id: int) -> tuple[dict, dict, dict]:
     raw["seed"] = int(row["seed"])
     raw["name"] = f"{info['name']}-row-{row_id}"
     raw["plants"] = [row["plant"]]
+    raw["description"] = row_description(info["name"], row_id, spec, {**spec["set"], **params}, raw["seed"], row["plant"])
     return row, raw, info
+
+
+def row_description(campaign: str, row_id: int, spec: dict, values: dict, seed: int, plant: str) -> str:
+    """What a campaign row flies, in words, for its scenario's description: the base scenario with the
+    campaign's fixed values and the row's parameters (the base's own description, which may speak of
+    other values, e.g. "50 % rudder area lost" for a row that keeps 31 %, is not repeated)."""
+    changed = "; ".join(f"{path} = {value:.6g}" if isinstance(value, float) else f"{path} = {value}"
+                        for path, value in values.items()) or "nothing changed"
+    return (f"Row {row_id} of campaign {campaign!r}: the scenario {spec.get('base', '?')!r} with {changed}; "
+            f"seed {seed}; on {plant}.")
 
 
 def write_row_scenario(out: Path, row_id: int) -> tuple[dict, Path, dict]:

@@ -71,12 +71,13 @@ def _campaign(args) -> int:
     df = s["frame"]
     print(f"campaign {c.name}: {s['rows']} rows in {res['table']} ({res['flown']} flown, {res['skipped']} "
           f"already in the table; {res['wall_s']:.1f} s)")
+    from reports.campaign_text import outcome_counts, outcome_text, params_text
     print("  status:  " + ", ".join(f"{k} {v}" for k, v in sorted(s["status"].items())))
-    print("  verdict: " + ", ".join(f"{k} {v}" for k, v in sorted(s["verdict"].items())))
+    print(f"  rows:    {outcome_text(outcome_counts(df))}" if len(df) else "  rows:    none")
     if len(df) and df.least_damping.notna().any():
         worst = df.loc[df.least_damping.idxmin()]
         print(f"  least damping {worst.least_damping:.3f} at row {int(worst.row_id)} ({worst.plant}: "
-              f"{worst.params_json})")
+              f"{params_text(worst.params_json)})")
     if res["search"]:
         r = res["search"]
         print(f"  search: best {c.search.objective_name} margin {r['best_margin']:.4g} after {r['runs']} runs at "
@@ -86,13 +87,19 @@ def _campaign(args) -> int:
         print(f"error: row {int(r.row_id)} ({r.plant}): {r.message}", file=sys.stderr)
     if len(errors):
         return 1
-    if args.strict and (df.verdict != "PASS").any():
+    if args.strict and (df.verdict != "PASS").any():  # a gating FAIL, or a row not flown, not completed or not judged
+        print(f"--strict: {int((df.verdict != 'PASS').sum())} of {len(df)} rows do not pass every gating criterion",
+              file=sys.stderr)
         return 1
     return 0
 
 
-def fly_line(out: Path, row_id: int, scenario_file: Path, plant: str, modes_every_s: float) -> str:
-    line = f"vvroll fly {scenario_file} --plant {plant} --out {out / 'rerun' / f'row-{row_id}'}"
+def fly_line(dest: Path, scenario_file: Path, plant: str, modes_every_s: float) -> str:
+    """The `vvroll fly` line that flies the row again as this rerun does, into the folder the rerun
+    fills (hence --force: it works as printed, after the rerun too), quoted for a POSIX shell."""
+    import shlex
+    line = " ".join(["vvroll", "fly", shlex.quote(str(scenario_file)), "--plant", plant, "--out",
+                     shlex.quote(str(dest)), "--force"])
     return line if abs(modes_every_s - 0.1) < 1e-9 else line + f"   # the campaign analysed modes every {modes_every_s} s"
 
 
@@ -111,7 +118,7 @@ def rerun(out: Path, row_id_text: str, rerun_out: str | None, force: bool = Fals
     except scen.ScenarioError as exc:
         raise UserError(f"{out}: row {row_id} is not a valid scenario as the campaign folder gives it: {exc}") from None
     dest = Path(rerun_out) if rerun_out else out / "rerun" / f"row-{row_id}"
-    print(fly_line(out, row_id, path, row["plant"], spec["modes_every_s"]))
+    print(f"the same with vvroll fly: {fly_line(dest, path, row['plant'], spec['modes_every_s'])}")
     from aircraft.trim import TrimError
     from harness import rundir
     try:
@@ -152,7 +159,10 @@ def register(sub) -> None:
     p.add_argument("--scheduler", default=None, metavar="ADDRESS", type=_scheduler,
                    help="submit to an existing dask cluster, e.g. tcp://127.0.0.1:8786")
     p.add_argument("--resume", action="store_true", help="skip the rows already in the folder's table")
-    p.add_argument("--strict", action="store_true", help="exit 1 unless every row passes every criterion")
+    p.add_argument("--strict", action="store_true",
+                   help="exit 1 unless every row passes every gating criterion: a row that fails one, or is "
+                        "untrimmable, diverged, lost or judged on nothing, exits 1; a non-gating FAIL (a finding, "
+                        "e.g. the machine-dependent real-time margin) does not, as with fly --strict")
     p.add_argument("--keep-histories", action="store_true", help="keep each run's history as Parquet in histories/")
     p.add_argument("--force", action="store_true", help="rerun only: replace the row's earlier rerun")
     p.set_defaults(func=cmd_campaign)

@@ -54,12 +54,14 @@ def cmd_report(args) -> int:
                 read_folder(folder)
             except CampaignFolderError as exc:
                 raise UserError(str(exc)) from None
+        args.run_dirs = [p for p in args.run_dirs if Path(p) not in campaigns]
+        # report.html and report.pdf, as a run report: beside run folders, the campaign's go one folder down
+        target = Path(args.out) / "campaign" if args.run_dirs else Path(args.out)
         try:
-            html, pdf = build_campaign_report(campaigns, Path(args.out))
+            html, pdf = build_campaign_report(campaigns, target)
         except CampaignInputError as exc:
             raise UserError(str(exc)) from None
         print(f"campaign report: {html}\n                 {pdf or 'no PDF (see above)'}")
-        args.run_dirs = [p for p in args.run_dirs if Path(p) not in campaigns]
         if not args.run_dirs:
             return 0
     from reports.build import load_run
