@@ -407,8 +407,10 @@ def _finish(flight: _Flight, out: Path, status, message, write_error, started) -
                 write_error = write_error or exc
     if write_error is not None:
         where = "" if status_written else "; run.json still says running"
-        raise rundir.OutputError(f"{scenario.name} on {plant_name}: {message}{where}; cannot write "
-                                 f"{rundir.describe_os_error(write_error)}")
+        cause = rundir.describe_os_error(write_error)
+        said = message.endswith(cause)  # "output not written at t=...: <cause>": not said twice
+        raise rundir.OutputError(f"{scenario.name} on {plant_name}: {message}{where}"
+                                 + ("" if said else f"; cannot write {cause}"))
     result = RunResult(scenario.name, plant_name, status, message, str(out), tuple(record.claims), wall,
                        tuple(record.criteria), run_info["label"])
     if status == "interrupted":

@@ -306,6 +306,7 @@ def test_a_full_disk_mid_run_still_marks_the_end_status(tmp_path, monkeypatch, c
     rc = main(["fly", "alpha-pulse", "--plant", "truth", "--duration", "2", "--out", str(tmp_path)])
     err = capsys.readouterr().err.strip().splitlines()
     assert rc == 2 and err[-1].startswith("error: ") and "No space left on device" in err[-1], err
+    assert err[-1].count("No space left on device") == 1, err  # the cause said once
     info = json.loads((tmp_path / "truth" / "run.json").read_text())
     assert info["status"] == "error" and "output not written" in info["message"]
     assert not list(tmp_path.glob("truth/.*.tmp"))  # no temporary file left behind
