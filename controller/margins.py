@@ -27,7 +27,9 @@ time-varying loop the aircraft flies, nor of the LP limiter (inactive in the lin
 A nominally unstable frozen-time loop (a pole outside the unit circle) has no margin: 0 dB / 0 deg.
 
 Discrete time: the frequency grid runs to the Nyquist frequency pi/dt (314 rad/s at 100 Hz), log
-spaced, then each margin's worst frequency is refined on a fine local grid.
+spaced, then each margin's worst frequency is refined on a fine local grid. The sweeps are compiled
+(controller.margins_kernel; the numpy ones here are its reference, loop_margins(compiled=False)); AB13MD
+(~0.6 ms a call, twice per loop) is then most of the cost: ~2 ms per frozen-time loop (docs/performance.md).
 """
 
 from __future__ import annotations
@@ -37,6 +39,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from controller import margins_kernel
 from controller.analysis import MARGINAL, N_Z
 from controller.design_model import N_ACT, N_XI, DiscreteModel
 from controller.lq import TRACKED_ROWS
@@ -248,16 +251,21 @@ def disk_margins(f: np.ndarray, fz: np.ndarray, plant: DiscreteModel, omega: np.
     return loop_margins(loop_at_inputs(f, fz, plant), omega, refine)
 
 
-def loop_margins(loop: Loop, omega: np.ndarray | None = None, refine: bool = True) -> DiskMargins:
+def loop_margins(loop: Loop, omega: np.ndarray | None = None, refine: bool = True,
+                 compiled: bool = True) -> DiskMargins:
     """Disk margins of a loop broken at its inputs: per input with the others closed, and all at once.
     Without ``refine``, equal to control.disk_margins of single_loop(loop, i) and of loop.statespace()
-    on the same grid (tests); with it, each worst frequency is refined between its grid neighbours."""
+    on the same grid (tests); with it, each worst frequency is refined between its grid neighbours.
+    compiled: the sweeps by controller.margins_kernel (three inputs, refined); False: in numpy here
+    (the kernel's reference; the same numbers to rounding, tests/test_margins.py)."""
     kernel = SensitivityKernel(loop)
     n = loop.b.shape[1]
     if np.max(np.abs(kernel.poles)) > 1.0 + MARGINAL:
         zeros = tuple([0.0] * n)
         return DiskMargins(zeros, zeros, 0.0, 0.0, float("nan"), nominally_stable=False)
     omega = frequency_grid(loop.dt_s) if omega is None else np.asarray(omega, dtype=float)
+    if refine and n == 3 and compiled:
+        return _compiled_margins(kernel, omega, loop.dt_s)
     st = kernel(omega) - 0.5 * np.eye(n)
     per = []
     for i in range(n):
@@ -266,3 +274,18 @@ def loop_margins(loop: Loop, omega: np.ndarray | None = None, refine: bool = Tru
     alpha, w = _multi_loop_worst(kernel, omega, st, refine)
     gm, pm = gain_phase(alpha)
     return DiskMargins(tuple(float(p[0]) for p in per), tuple(float(p[1]) for p in per), float(gm), float(pm), w)
+
+
+def _compiled_margins(kernel: SensitivityKernel, omega: np.ndarray, dt_s: float) -> DiskMargins:
+    """loop_margins' refined sweeps by controller.margins_kernel; AB13MD at the two frequencies it picks
+    (the grid's and the fine grid's multi-loop peaks), as _multi_loop_worst calls it."""
+    alphas, _, st_grid, st_fine, w_fine, w_grid = margins_kernel.sweeps(
+        np.ascontiguousarray(kernel.poles, dtype=np.complex128), np.ascontiguousarray(kernel.cv, dtype=np.complex128),
+        np.ascontiguousarray(kernel.vib, dtype=np.complex128), dt_s, omega, N_REFINE)
+    per = [gain_phase(a) for a in alphas]
+    best, where = _ab13md(st_grid), float(w_grid)
+    at = _ab13md(st_fine)
+    if at > best:
+        best, where = at, float(w_fine)
+    gm, pm = gain_phase(1.0 / best)
+    return DiskMargins(tuple(float(p[0]) for p in per), tuple(float(p[1]) for p in per), float(gm), float(pm), where)

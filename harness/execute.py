@@ -36,6 +36,7 @@ from aircraft.navigation_kernel import warm_up as warm_up_navigation
 from aircraft.truth_kernel import warm_up as warm_up_truth
 from controller.design_kernel import warm_up as warm_up_model
 from controller.lp_kernels import warm_up as warm_up_limiter
+from controller.margins_kernel import warm_up as warm_up_margins
 from controller.riccati import warm_up
 from controller.terminal import warm_up as warm_up_terminal
 from harness import interrupt
@@ -207,6 +208,7 @@ def warm_up_all() -> None:
     warm_up_truth()
     warm_up_frames()
     warm_up_navigation()
+    warm_up_margins()
 
 
 def run_jobs(jobs: list[Job], workers: int, force: bool = False, on_start=None, on_progress=None,

@@ -138,3 +138,29 @@ def test_gain_phase_conversion_is_python_controls():
         assert gm == pytest.approx(20 * math.log10(1 / k)) and pm == pytest.approx(math.degrees(2 * math.atan(alpha / 2)))
     gm, pm = margins.gain_phase(3.0)
     assert math.isinf(gm) and pm == pytest.approx(math.degrees(2 * math.atan(1.5)))
+
+
+def test_the_compiled_sweeps_equal_the_numpy_reference_on_the_laws_loops(derivatives_for):
+    """controller.margins_kernel (the default) against loop_margins' numpy sweeps (compiled=False), refined,
+    on the law's 12 loops: the same frequencies picked, the same numbers to rounding (AB13MD amplifies the
+    1e-16 differences of S - I/2 to at most ~5e-10 relative: measured over 460 loops of 10 runs)."""
+    for f, fz, plant in _law_loops(derivatives_for):
+        loop = margins.loop_at_inputs(f, fz, plant)
+        got, want = margins.loop_margins(loop), margins.loop_margins(loop, compiled=False)
+        assert got.nominally_stable == want.nominally_stable
+        assert np.allclose(got.row(), want.row(), rtol=1e-9, atol=0.0, equal_nan=True)
+    unstable = margins.loop_margins(_delay_loops((0.5, 1.5, 0.2)))
+    assert not unstable.nominally_stable and unstable.least_gm_db == 0.0
+
+
+def test_the_kernels_largest_singular_value_is_the_svds():
+    """The closed-form sigma_max of 3x3 complex matrices that ranks the frequencies, against numpy's SVD
+    over six decades of scale, and on a rank-one and a scaled identity (repeated roots)."""
+    from controller.margins_kernel import _sigma_max
+    rng = np.random.default_rng(3)
+    for _ in range(2000):
+        m = (rng.normal(size=(3, 3)) + 1j * rng.normal(size=(3, 3))) * 10.0 ** rng.uniform(-3, 3)
+        assert _sigma_max(m) == pytest.approx(np.linalg.svd(m, compute_uv=False)[0], rel=1e-13)
+    v = np.array([1.0, 2.0j, -0.5])
+    assert _sigma_max(np.outer(v, v.conj())) == pytest.approx(np.linalg.norm(v) ** 2, rel=1e-13)
+    assert _sigma_max(2.5 * np.eye(3, dtype=complex)) == pytest.approx(2.5, rel=1e-14)
