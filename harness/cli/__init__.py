@@ -3,7 +3,7 @@
   aircraft  trim, derivatives           fly       list, fly
   validate  validate (the main job)     runs      report, plot, bench
   campaign  campaign [list|rerun|bench] printing  a run's verdict lines
-  export    export (ACMI, Parquet)
+  export    export (ACMI, Parquet)      new       new (a scenario template)
 
 User mistakes (bad flags, bad scenario files, out-of-envelope conditions) exit 2
 with one line on stderr and no traceback. ``--strict`` claim failures exit 1.
@@ -22,11 +22,11 @@ except KeyboardInterrupt:  # Ctrl-C while `vvroll` or `python -m harness.cli` im
 
 
 def build_parser() -> Parser:
-    from harness.cli import aircraft, campaign, export, fly, runs, validate
+    from harness.cli import aircraft, campaign, export, fly, new, runs, validate
     parser = Parser(prog="vvroll", description="Validation harness for the velocity-vector roll control law.")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=Parser)
     sub.required = True
-    for module in (aircraft, fly, validate, runs, campaign, export):
+    for module in (aircraft, fly, new, validate, runs, campaign, export):
         module.register(sub)
     return parser
 
