@@ -96,3 +96,26 @@ class RollFlyingQualitiesFilter:
             out[k:] = p + (y - p) * decay_powers(tau, n - k, dt_s)
         self.apply.y = y0
         return out
+
+
+class HandlingQualitiesModels:
+    """The paper's three command models together (Sec. IV C): the roll flying-qualities filter on the
+    pilot's roll rate and the first-order alpha and beta handling-qualities models, as the paper's
+    law prefilters its commands (controller.law). ``prefilters``: controller.settings.PrefilterSettings.
+    The harness runs them on the pilot command for a law that gives no reference of its own, so every
+    law is judged on the same targets (harness.run; docs/laws.md)."""
+
+    def __init__(self, prefilters):
+        self.roll = RollFlyingQualitiesFilter(prefilters.roll_tau_apply_s, prefilters.roll_tau_arrest_s)
+        self.alpha = FirstOrderFilter(prefilters.alpha_tau_s)
+        self.beta = FirstOrderFilter(prefilters.beta_tau_s)
+
+    def reset(self, p_rad_s: float, alpha_stab_rad: float, beta_rad: float) -> None:
+        """Start at these commands (the trim's: the paper's law starts its prefilters there)."""
+        self.roll.reset(p_rad_s)
+        self.alpha.reset(alpha_stab_rad)
+        self.beta.reset(beta_rad)
+
+    def step(self, p_rad_s: float, alpha_stab_rad: float, beta_rad: float, dt_s: float) -> tuple:
+        """(P rad/s, alpha_stab rad, beta rad) of the models after one step of the held pilot input."""
+        return (self.roll.step(p_rad_s, dt_s), self.alpha.step(alpha_stab_rad, dt_s), self.beta.step(beta_rad, dt_s))

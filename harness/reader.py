@@ -65,6 +65,8 @@ def read_table(path: Path, table: schema.Table | None = None, required: tuple[st
     missing = [c for c in required if c not in df.columns]
     if missing:
         raise RunFolderError(f"{path}: {path.name} lacks column {missing[0]!r} (not a vvroll table?)")
+    if table is not None and df.empty:  # a header only (modes.csv of a law with no frozen-time analysis)
+        return df.astype({c.name: float for c in table.columns if c.fmt != "text" and c.name in df.columns})
     if table is not None:
         bad = [c.name for c in table.columns if c.fmt != "text" and c.name in df.columns
                and not pd.api.types.is_numeric_dtype(df[c.name])]

@@ -48,6 +48,7 @@ from controller.margins import disk_margins
 from controller.design_model import discretize
 from controller.linearization import linearize
 from controller.limiter import LimiterError
+from controller.prefilters import HandlingQualitiesModels
 from controller.protocol import PilotCommand
 from controller.settings import ControllerSettings
 from harness import criteria, ident_log, interrupt, judging, labels, laws, reuse, rundir, schema, writers
@@ -290,10 +291,16 @@ def _loop(flight: _Flight, writer, progress):
     settings, law_name, frozen_time = flight.settings, flight.law_name, flight.frozen_time
     rh_lq = type(ctl).__name__ == "RecedingHorizonController"  # its steps need no checking (fast path)
     nan3 = (math.nan, math.nan, math.nan)
+    # a law that gives no reference is judged on the paper's command models of the pilot input, run
+    # here as the paper's law runs them (controller.prefilters.HandlingQualitiesModels, docs/laws.md)
+    hq_models = None if rh_lq else HandlingQualitiesModels(settings.prefilters)
+    hq_by_harness = 0
     try:
         # the law's prefilters start at the pre-maneuver (trim) values, not at the first pilot input
         laws.call(ctl.reset, law_name, "reset", 0.0, state, PilotCommand(state.p_stab_rad_s, state.alpha_stab_rad,
                                                                           beta0))
+        if hq_models is not None:
+            hq_models.reset(state.p_stab_rad_s, state.alpha_stab_rad, beta0)
         for k in range(n_steps):
             t = k * DT_S
             for i, f in enumerate(scenario.failures):
@@ -313,7 +320,11 @@ def _loop(flight: _Flight, writer, progress):
             c0, c1, c2 = step.command.as_tuple()
             s0, s1, s2 = state.surfaces_rad
             m0, m1, m2 = measured.surfaces_rad
-            hq = step.reference_prefiltered if step.reference_prefiltered is not None else nan3
+            hq = step.reference_prefiltered
+            if hq_models is not None:
+                models = hq_models.step(pilot.p_rad_s, pilot.alpha_stab_rad, pilot.beta_rad, DT_S)
+                if hq is None:
+                    hq, hq_by_harness = models, hq_by_harness + 1
             rel = step.reference_relaxed if step.reference_relaxed is not None else nan3
             lim = step.limiter if step.limiter is not None else laws.NO_LIMITER
             history.append((
@@ -370,6 +381,8 @@ def _loop(flight: _Flight, writer, progress):
         status = "error"
         message = f"crashed at t={k * DT_S:.2f} s: {type(exc).__name__}: {exc}"
         record.info["traceback"] = traceback.format_exc()
+    if hq_models is not None:  # run.json: whose command models the HQ columns hold
+        record.info["law"]["hq_models"] = "harness" if hq_by_harness else "law"
     return k, write_error, status, message
 
 

@@ -308,7 +308,8 @@ FILES = (
                  "`active`), `atmosphere` (`active`, `turbulence`, `severity`, `gusts`) and `atmosphere_flown` (what "
                  "this plant actually flew), `scenario_sha256`, `dt_s`, `plant_dt_s`, `modes_dt_s`, `label`, "
                  "`wall_s`, `law` (the law that flew: `name`, its `class`, and `frozen_time_analysis`, whether it offers "
-                 "the frozen-time analysis modes.csv holds; docs/laws.md); not deterministic (wall time, versions, commit)"),
+                 "the frozen-time analysis modes.csv holds; for a law other than the paper's, `hq_models`: `law` or "
+                 "`harness`, whose command models the HQ columns hold; docs/laws.md); not deterministic (wall time, versions, commit)"),
     ("history.csv", "the time history, written as the run goes and flushed every simulated second; deterministic"),
     ("modes.csv", "the frozen-time closed loop every `modes_dt_s`; deterministic"),
     ("timing.csv", "the controller's wall time per step; not deterministic"),

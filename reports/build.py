@@ -87,6 +87,8 @@ def _read_table(path: Path, columns: tuple, what: str) -> pd.DataFrame:
     missing = [c for c in columns if c not in df.columns]
     if missing:
         raise ReportInputError(f"{path}: {what} lacks column {missing[0]!r} (not a vvroll table?)")
+    if df.empty:  # a header only (modes.csv of a law with no frozen-time analysis): no text to refuse
+        return df.astype({c: float for c in columns})
     bad = [c for c in columns if not pd.api.types.is_numeric_dtype(df[c])]
     if bad:
         raise ReportInputError(f"{path}: {what} column {bad[0]!r} is not numeric (damaged?)")

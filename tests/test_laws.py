@@ -169,21 +169,51 @@ def _verdicts(rec):
     return {c.claim_id: c for c in rec.claims}
 
 
+@pytest.mark.parametrize("plant", ["truth", pytest.param("jsbsim", marks=pytest.mark.slow)])
 @pytest.mark.parametrize("variant, failing", [
     ("frozen", {"bank_held_after_3s", "p_tracking_rms_after_failure", "surface_rates_limited"}),
     ("frozen-jacobian", set()),
 ])
-def test_variants_on_the_paper_roll(variant, failing):
-    """Issue 22's table: everything frozen fails 3 of the 13 claims (bank error 14.5 deg, 6.2 rad/s);
-    only the Jacobian frozen passes them all (4.31 deg, the pointwise law's 4.20)."""
-    rec = fly_record(_with(scenario.resolve(ROLL), linearization=variant), "truth")
+def test_variants_on_the_paper_roll(variant, failing, plant):
+    """Issue 22's table, as validate flies it (harness.cli.validate.law_variant): everything frozen
+    fails 3 of the 13 claims (truth: bank error 14.5 deg, 6.2 rad/s); only the Jacobian frozen passes
+    them all (4.31 deg, the pointwise law's 4.20). Findings: no FAIL gates."""
+    from harness.cli.validate import law_variant
+    rec = fly_record(law_variant(scenario.resolve(ROLL), "linearization", variant), plant)
     assert rec.status == "completed" and rec.info["law"]["name"] == f"rh-lq ({variant})"
+    assert rec.info["label"] == f"{ROLL}+linearization={variant}"
     v = _verdicts(rec)
     assert len(v) == 13 and {k for k, c in v.items() if c.verdict == "FAIL"} == failing
     assert all(c.verdict == "PASS" for k, c in v.items() if k not in failing)
+    assert not any(c.gating for c in rec.claims + rec.criteria if c.verdict == "FAIL")
     bank = v["bank_held_after_3s"].value
     assert (bank > 12.0) if variant == "frozen" else (bank < 5.0)
     assert rec.modes.frame().shape[0] == 50  # the frozen-time analysis asked of the variant
+
+
+def test_validate_flies_the_law_variants_beside_the_paper_law(tmp_path):
+    """validate's 32 runs of the paper's law are the scenarios they were (same folders, same
+    settings); the 10 added are the paper's scenarios under their own label and folder, non-gating."""
+    from harness.cli.validate import LAW_VARIANTS, validate_jobs
+    from harness.labels import run_label
+    jobs = validate_jobs(tmp_path)
+    assert len(jobs) == 42
+    paper, variants = jobs[:32], jobs[32:]
+    for j in paper:
+        assert j.scenario.controller.law == "rh-lq" and j.scenario.controller.linearization == "pointwise"
+        assert j.out_dir == tmp_path / "runs" / j.scenario.name / j.plant and not j.scenario.label
+    assert [(j.scenario.name, j.plant) for j in variants] == [(n, p) for n, _, _ in LAW_VARIANTS
+                                                               for p in scenario.PLANTS]
+    for j in variants:
+        base = scenario.resolve(j.scenario.name)
+        raw, raw_base = scenario.to_raw(j.scenario), scenario.to_raw(base)
+        key = "law" if j.scenario.controller.law != "rh-lq" else "linearization"
+        value = raw["controller"].pop(key)
+        raw_base["controller"].pop(key, None)
+        assert raw.pop("label") == run_label(j.scenario) == f"{j.scenario.name}+{key}={value}"
+        assert raw.pop("criteria") == {**raw_base.pop("criteria", {}), "gate": False}
+        assert raw == raw_base  # nothing else changed
+        assert j.scenario.group == "paper" and j.out_dir == tmp_path / "runs" / run_label(j.scenario) / j.plant
 
 
 def test_lqr_on_the_paper_roll_is_judged_like_any_run():
@@ -372,3 +402,47 @@ def test_law_needs_lists_every_verdict_that_reads_the_laws_outputs():
             assert changed <= needs, (name, col, changed - needs)
             assert all(c.verdict == "NOT EVALUATED" for c in emptied.claims + emptied.criteria if c.claim_id in needs
                        and c.claim_id in changed)
+
+
+# ---- a law that gives no references is judged on the paper's command models, run by the harness
+
+BARE = """
+import numpy as np
+
+
+class HoldTrim:
+    def __init__(self, context):
+        pass
+
+    def reset(self, trim, pilot):
+        self.trim = np.array(trim.surfaces_rad)
+
+    def notify_failure(self, t_s, damage):
+        pass
+
+    def step(self, measured, pilot):
+        return self.trim.copy()  # 3 numbers: no references, no diagnostics
+"""
+
+
+def test_a_law_without_references_is_judged_on_the_papers_command_models(tmp_path, monkeypatch):
+    """The HQ columns of a law that gives none are the paper's prefilters of the pilot command
+    (controller.prefilters.HandlingQualitiesModels), the very numbers the paper's law records for the
+    same scenario; so the HQ-model verdicts are judged, and only the law's own (relaxed) references
+    stay empty."""
+    (tmp_path / "test_laws_bare.py").write_text(BARE)
+    monkeypatch.chdir(tmp_path)
+    s = dataclasses.replace(scenario.resolve("alpha-pulse"), duration_s=2.5)
+    paper = fly_record(s, "truth")
+    bare = fly_record(_with(s, law="python:test_laws_bare:HoldTrim"), "truth")
+    assert bare.status == "completed" and bare.info["law"]["hq_models"] == "harness"
+    assert "hq_models" not in paper.info["law"]
+    hp, hb = paper.history.frame(), bare.history.frame()
+    for col in ("p_prefilt_rad_s", "alpha_hq_deg", "beta_hq_deg"):
+        assert np.array_equal(hp[col].values, hb[col].values), col
+    assert hb.alpha_ref_deg.isna().all() and hb.p_ref_rad_s.isna().all()
+    v = {c.claim_id: c for c in bare.claims + bare.criteria}
+    assert v["alpha_tracks_hq_model"].verdict in ("PASS", "FAIL") and math.isfinite(v["alpha_tracks_hq_model"].value)
+    assert v["alpha_tracking_rms"].verdict in ("PASS", "FAIL")
+    lqr = fly_record(_with(s, law="lqr"), "truth")  # a law giving its own: recorded as the law's
+    assert lqr.info["law"]["hq_models"] == "law"

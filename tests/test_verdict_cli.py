@@ -142,7 +142,8 @@ def test_validate_only_no_report_no_pdf(monkeypatch, tmp_path, capsys):
     flown = sorted({line.split("]")[1].split()[0] for line in out.splitlines() if "completed" in line})
     assert flown == ["alpha-pulse", "vv-roll-rudder-failure", "vv-roll-rudder-failure-identified",
                      "vv-roll-rudder-failure-no-limiter", "vv-roll-rudder-failure-unknown"], flown
-    assert "in 10 run(s)" in out and reported == [{"workers": 2, "pdf": False, "progress": reported[0]["progress"]}]
+    # 10 runs of the paper's law, 8 of the law variants of these two scenarios (harness.cli.validate.LAW_VARIANTS)
+    assert "in 18 run(s)" in out and reported == [{"workers": 2, "pdf": False, "progress": reported[0]["progress"]}]
     assert main(["validate", "--out", str(tmp_path / "b"), "--only", "beta-pulse", "--no-report"]) == 0
     assert len(reported) == 1 and "report:" not in capsys.readouterr().out
 
@@ -163,8 +164,10 @@ def test_validate_terminal_on_real_runs_is_two_lines_per_run_at_most(tmp_path, c
     assert main(["validate", "--out", str(tmp_path), "--only", "alpha-pulse", "--no-report"]) == 0
     out = capsys.readouterr().out.splitlines()
     runs = [line for line in out if line.startswith("[")]
-    assert len(runs) == 2 and all(" alpha-pulse " in line and " completed  PASS " in line for line in runs), out
+    # the paper's law and the LQ servo (validate's law variants, issue 22), on both plants
+    assert len(runs) == 4 and all(" completed  PASS " in line for line in runs), out
+    assert sum(" alpha-pulse " in line for line in runs) == sum(" alpha-pulse+law=lqr " in line for line in runs) == 2
     summary = out[out.index(next(line for line in out if line.startswith("summary"))):]
-    assert len(out) <= 2 * len(runs) + len(summary) and len(summary) == 5, out
-    assert summary[-1].startswith("overall: PASS - every gating verdict passes in 2 run(s)"), summary
+    assert len(out) <= 2 * len(runs) + len(summary) and len(summary) == 6, out
+    assert summary[-1].startswith("overall: PASS - every gating verdict passes in 4 run(s)"), summary
     assert re.fullmatch(r"  alpha-pulse +PASS(, \d+ findings)? +PASS(, \d+ findings)?", summary[3]), summary

@@ -17,6 +17,8 @@ import math
 import re
 from dataclasses import dataclass, field
 
+from pathlib import Path
+
 import numpy as np
 
 from harness import scenario as scen
@@ -77,6 +79,7 @@ class Case:
     digest: str
     modes_every_steps: int
     history_path: str = ""  # where to write the history (Parquet) if kept
+    scenario_file: str = ""  # the base scenario's file (absolute; "" for a built-in): a python: law beside it
 
 
 @dataclass
@@ -126,7 +129,16 @@ class Campaign:
         except scen.ScenarioError:
             key = json.dumps(["not a valid scenario", raw, plant, self.modes_every_steps], sort_keys=True, default=str)
             digest = hashlib.sha256(key.encode()).hexdigest()
-        return Case(row_id, kind, plant, raw, dict(params), digest, self.modes_every_steps)
+        return Case(row_id, kind, plant, raw, dict(params), digest, self.modes_every_steps,
+                    scenario_file=self.base_file)
+
+    @property
+    def base_file(self) -> str:
+        """The base scenario's file, absolute ("" for a built-in): a worker finds a python: law
+        beside it, as ``vvroll fly FILE`` does (harness.laws)."""
+        if self.base_name in scen.builtin_names():
+            return ""
+        return str((Path(self.source).parent / self.base_name).resolve())
 
     @property
     def n_cases(self) -> int:

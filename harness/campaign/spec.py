@@ -63,9 +63,11 @@ interval), ``least_disk_margin`` (least disk gain margin minus 6 dB), ``least_di
 from __future__ import annotations
 
 import itertools
+import json
 import math
 from pathlib import Path
 
+from harness import laws
 from harness import scenario as scen
 from harness.campaign.cases import Campaign, apply_overrides, describe
 from harness.campaign.tables import (MAX_CASES, CampaignError, axis_len, axis_values, check_keys, dispersion_table,
@@ -191,11 +193,17 @@ def from_dict(data: dict, src: str, text: str = "") -> Campaign:
                  search=search, modes_every_s=modes_every_s, text=text, claim_set=base_fixed.claims,
                  design_point={"altitude_ft": base.condition.altitude_ft, "mach": base.condition.mach},
                  min_pass_rate=min_pass_rate)
+    checked_laws = set()
     for case in itertools.islice(c.iter_cases(), EAGER_CASES):  # every combination of a small campaign
         try:
-            scen.from_dict(case.scenario_raw, "<campaign case>")
+            s = scen.from_dict(case.scenario_raw, case.scenario_file or "<campaign case>")
+            law = (s.controller.law, json.dumps(s.controller.params, sort_keys=True, default=str),
+                   s.controller.failure_knowledge)
+            if law not in checked_laws:  # a law that cannot be built is refused before anything flies
+                checked_laws.add(law)
+                laws.check(s)
         except scen.ScenarioError as exc:
-            msg = str(exc).replace("<campaign case>: ", "")
+            msg = str(exc).replace(f"{case.scenario_file or '<campaign case>'}: ", "")
             fail(src, "grid" if grid else "dispersions", f"row {case.row_id} ({describe(case.params)}) is not a "
                   f"valid scenario: {msg}")
     return c

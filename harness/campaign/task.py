@@ -118,7 +118,9 @@ def fly_case(case: Case) -> dict:
     wall0, cpu0 = time.perf_counter(), time.thread_time()
     criteria, message, history, record = [], "", "", None
     try:
-        s = scen.from_dict(case.scenario_raw, f"campaign row {case.row_id}")
+        where = f"{case.scenario_file} (campaign row {case.row_id})" if case.scenario_file else \
+            f"campaign row {case.row_id}"  # a python: law is found beside the base scenario's file
+        s = scen.from_dict(case.scenario_raw, where)
         record = fly_record(s, case.plant, modes_every_steps=case.modes_every_steps, versions_info=_versions())
         status, message = record.status, record.message
         if status == "interrupted":  # as a run folder's run, which raises after writing: no verdicts kept

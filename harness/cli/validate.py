@@ -30,6 +30,15 @@ BEYOND_PAPER_SCENARIOS += ("vv-roll-sensors", "alpha-pulse-sensors", "alpha-puls
 
 ABLATION_SUFFIX = "-no-limiter"
 
+# issue 22 (docs/laws.md): the paper's law without its central idea, on the paper's roll (the design
+# model frozen at trim: all of it, or A and B only with the affine term at the current state), and
+# the textbook fixed-gain LQ servo on the paper's three scenarios. Findings, never gating: each is
+# the paper's scenario under the same name with its own label ("+linearization=frozen",
+# "+law=lqr"), so the report shows it beside the paper's law (the scenario's comparison).
+LAW_VARIANTS = (("vv-roll-rudder-failure", "linearization", "frozen"),
+                ("vv-roll-rudder-failure", "linearization", "frozen-jacobian"),
+                *((name, "law", "lqr") for name in PAPER_SCENARIOS))
+
 
 def without_limiter(s: scen.Scenario) -> scen.Scenario:
     raw = scen.to_raw(s)
@@ -41,6 +50,18 @@ def without_limiter(s: scen.Scenario) -> scen.Scenario:
     return scen.from_dict(raw, s.source + " (limiter off)")
 
 
+def law_variant(s: scen.Scenario, key: str, value: str) -> scen.Scenario:
+    """``s`` flown with ``[controller] key = value`` (law or linearization), labelled as ``vvroll fly
+    --law/--linearization`` labels it, its verdicts findings (criteria gate = false)."""
+    from harness.labels import flag_part, with_parts
+    raw = scen.to_raw(s)
+    raw.setdefault("controller", {})[key] = value
+    raw["group"] = s.group  # judged by the paper's claims, as the paper's law is
+    raw["label"] = with_parts(s.name, [flag_part(key, value)])
+    raw["criteria"] = {**raw.get("criteria", {}), "gate": False}
+    return scen.from_dict(raw, f"{s.source} ({key} = {value})")
+
+
 def validate_jobs(out: Path) -> list:
     """The runs of `vvroll validate`: the paper's scenarios, the ablation, the beyond-the-paper ones."""
     from harness.execute import Job
@@ -48,7 +69,9 @@ def validate_jobs(out: Path) -> list:
     roll = scen.resolve(PAPER_SCENARIOS[0])
     flown = [scen.resolve(name) for name in PAPER_SCENARIOS] + [without_limiter(roll)] + \
         [scen.resolve(name) for name in BEYOND_PAPER_SCENARIOS]
-    return [Job(s, plant, out / "runs" / slug(s.name) / plant, out / "logs" / f"{slug(s.name)}-{plant}.log")
+    flown += [law_variant(scen.resolve(name), key, value) for name, key, value in LAW_VARIANTS]
+    return [Job(s, plant, out / "runs" / slug(s.label or s.name) / plant,
+                out / "logs" / f"{slug(s.label or s.name)}-{plant}.log")
             for s in flown for plant in scen.PLANTS]
 
 
