@@ -52,7 +52,7 @@ def test_user_law_in_a_campaign_and_its_report(tmp_path, monkeypatch):
     rows = pd.read_parquet(tmp_path / "camp" / "rows.parquet")
     assert list(rows["status"]) == ["completed", "completed"], rows["status"].tolist()
     assert main(["report", "camp", "--out", "camp-rep"]) == 0
-    assert (tmp_path / "camp-rep" / "campaign.html").is_file()
+    assert (tmp_path / "camp-rep" / "report.html").is_file()  # the campaign report
 
 
 def test_a_campaign_refuses_a_law_that_cannot_be_built_before_flying(tmp_path, capsys):
