@@ -148,6 +148,22 @@ def test_validate_only_no_report_no_pdf(monkeypatch, tmp_path, capsys):
     assert len(reported) == 1 and "report:" not in capsys.readouterr().out
 
 
+def test_summary_cells_say_pass_fail_findings_and_no_gate():
+    from harness.cli.printing import summary_cell
+    from harness.metrics import ClaimResult
+    from harness.run import RunResult
+
+    def c(verdict, gating):
+        return ClaimResult("x", "f", "d", 1.0, "-", "<=", 0.5, verdict == "PASS", verdict, gating=gating)
+    run = RunResult("s", "truth", "completed", "completed", "/r", (), 1.0)
+    assert summary_cell(run, [c("PASS", True), c("FAIL", False)]) == "PASS, 1 finding"
+    assert summary_cell(run, [c("FAIL", True), c("FAIL", True), c("FAIL", False), c("FAIL", False)]) == "FAIL 2, 2 findings"
+    assert summary_cell(run, [c("PASS", False), c("FAIL", False)]) == "no gate, 1 finding"  # beyond the paper
+    assert summary_cell(run, [c("NOT EVALUATED", True)]) == "nothing judged"
+    assert summary_cell(None, []) == "not started"
+    assert summary_cell(RunResult("s", "truth", "error", "crashed", "/r", (), 1.0), []) == "error"
+
+
 @pytest.mark.parametrize("only,message", [("no-such*", "--only 'no-such*': matches none of validate's scenarios"),
                                           ("alpha-pulse,", "--only 'alpha-pulse,': expected comma-separated")])
 def test_validate_only_matching_nothing_exits_2_in_one_line(only, message, tmp_path, capsys):
@@ -170,4 +186,4 @@ def test_validate_terminal_on_real_runs_is_two_lines_per_run_at_most(tmp_path, c
     summary = out[out.index(next(line for line in out if line.startswith("summary"))):]
     assert len(out) <= 2 * len(runs) + len(summary) and len(summary) == 6, out
     assert summary[-1].startswith("overall: PASS - every gating verdict passes in 4 run(s)"), summary
-    assert re.fullmatch(r"  alpha-pulse +PASS(, \d+ findings)? +PASS(, \d+ findings)?", summary[3]), summary
+    assert re.fullmatch(r"  alpha-pulse +PASS(, \d+ findings?)? +PASS(, \d+ findings?)?", summary[3]), summary

@@ -111,15 +111,23 @@ def run_line(result, verdicts, name_width: int = 0) -> list[str]:
 
 
 def summary_cell(result, verdicts) -> str:
-    """A run in validate's summary table: PASS, FAIL n (gating), the findings counted; or its status."""
+    """A run in validate's summary table: PASS, FAIL n (gating), the findings counted; "no gate" for a
+    run nothing of which gates (beyond the paper: findings only); or its status."""
     if result is None:
         return "not started"
     if result.status not in ("completed", "diverged"):
         return result.status
     n = _count_marks(verdicts)
+    judged = [c for c in verdicts if c.verdict in ("PASS", "FAIL")]
+    if judged and not any(getattr(c, "gating", True) for c in judged):  # beyond the paper: findings only
+        return f"no gate, {_findings(n['FIND'])}" + ("" if result.status == "completed" else " (diverged)")
     cell = f"FAIL {n['FAIL']}" if n["FAIL"] else ("PASS" if n["PASS"] else "nothing judged")
     cell += "" if result.status == "completed" else " (diverged)"
-    return cell + (f", {n['FIND']} findings" if n["FIND"] else "")
+    return cell + (f", {_findings(n['FIND'])}" if n["FIND"] else "")
+
+
+def _findings(n: int) -> str:
+    return f"{n} finding{'' if n == 1 else 's'}"
 
 
 def summary_table(cells: dict, plants) -> list[str]:
