@@ -24,6 +24,7 @@ from matplotlib.figure import Figure as MplFigure
 
 from reports.campaign_maps import envelope_section
 from reports.campaign_mc import distributions_section, mark
+from reports.campaign_paired import paired_section
 from reports.campaign_text import FAIL_GATING, PASS_ALL, outcome_counts, outcome_text, params_text
 from reports.document import FAIL, PASS, WARN, BannerLine, Cell, Document, Figure, Section, Table
 from reports.plots import escape, png_b64
@@ -253,7 +254,7 @@ def build_campaign_report(dirs: list[Path], out_dir: Path, generated: str | None
         doc.banner.append(campaign_banner(camp))
         chapter = Section(f"Campaign {camp['name']}", [camp["spec"].get("description", "")])
         for part in (definition_section(camp), envelope_section(camp, crit), distributions_section(camp, crit),
-                     search_section(camp, [c for c in camps if c is not camp]), worst_section(camp, crit)):
+                     paired_section(camp), search_section(camp, [c for c in camps if c is not camp]), worst_section(camp, crit)):
             if part is not None:
                 chapter.add(part)
         doc.sections.append(chapter)
