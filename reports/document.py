@@ -12,6 +12,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Union
 
+
 PASS, FAIL, WARN, INFO = "pass", "fail", "warn", ""  # css classes of cells and banner lines
 
 
@@ -30,25 +31,51 @@ class Table:
     rows: list[list[Union[Cell, str]]]
     caption: str = ""  # numbered "Table N: caption" when given
     note: str = ""  # a line under the table
+    css: str = ""  # a class of the whole table ("matrix": the first page's summary)
+    widths: list = field(default_factory=list)  # column widths in % of the page (empty: the layout's own)
 
     def cells(self) -> list[list[Cell]]:
         return [[c if isinstance(c, Cell) else Cell(str(c)) for c in row] for row in self.rows]
 
 
 @dataclass
+class Mark:
+    """A figure's verdict mark: the worst of the verdicts judged on what the figure draws (kind: PASS,
+    FAIL (gating), finding (a FAIL that does not gate), info (machine-dependent), NOT EVALUATED), its css
+    class, a symbol, and one line per verdict that did not pass, with its measured value."""
+
+    kind: str
+    css: str
+    symbol: str
+    headline: str
+    items: list[str] = field(default_factory=list)
+
+
+@dataclass
 class Figure:
     """A rendered plot (PNG, base64) with its caption. paper_figure: "Fig. 4" when the plot
-    reproduces one of the paper's figures (its caption then says so), else ""."""
+    reproduces one of the paper's figures (its caption then says so), else "". size: "half" (drawn at
+    its printed size, two to a row) or "full" (the page's width). signals: the ("history"|"modes",
+    column) it draws; categories: the criteria categories it shows without a target (the margins);
+    key: one of its scenario's key figures (the body's page) rather than the appendix's; mark: set by
+    reports.marks from the verdicts judged on what it draws (None: nothing judged on it)."""
 
     png_b64: str
     caption: str
     paper_figure: str = ""
     alt: str = ""
+    size: str = "full"
+    signals: tuple = ()
+    categories: tuple = ()
+    key: bool = False
+    mark: Mark | None = None
+    height_in: float = 0.0  # printed height (half figures), for laying out a page
 
 
 @dataclass
 class BulletList:
     items: list[str]
+    css: str = ""
 
 
 @dataclass
@@ -57,6 +84,7 @@ class Section:
     blocks: list = field(default_factory=list)
     anchor: str = ""  # assigned from the title at render time when empty
     order: int = 50  # for sections from extension builders (reports.sections): lower comes first
+    css: str = ""  # "page": starts a page in print; "appendix": its outline entry starts closed
 
     def add(self, *blocks) -> "Section":
         self.blocks.extend(b for b in blocks if b is not None)
@@ -85,3 +113,4 @@ class Document:
     banner: list[BannerLine] = field(default_factory=list)
     sections: list[Section] = field(default_factory=list)
     generated: str = ""
+    front: list = field(default_factory=list)  # blocks after the banner, before the contents (page 1)

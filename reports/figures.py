@@ -216,13 +216,12 @@ def margins_figure(runs: list[dict], by_case: bool, name: str, all_runs: list[di
               Panel("multi-loop disk gain margin (dB)", ("disk_gm_multi_db", "all 3 loops at once"),
                     refs=(Ref(f"{gm_thr:g} dB", gm_thr),))]
     fig = plots.overlay(series, panels, f"{name}: frozen-time stability margins at the actuator commands")
-    return document.Figure(plots.png_b64(fig), "Frozen-time disk margins every 0.1 s, the loop broken at the "
-                           "elevator, aileron and rudder commands (controller.margins): the least of the three "
-                           "loops broken one at a time (the others closed), as disk_gain_margin and "
-                           "disk_phase_margin judge it, and all three perturbed at once. Each is the margin of the "
-                           "LTI loop the law forms at that instant (its first-move gain around the model frozen "
-                           "there), not a margin of the nonlinear, time-varying loop or of the LP limiter; 0 where "
-                           "that loop is already unstable.")
+    return _figure(fig, "Frozen-time disk margins every 0.1 s, the loop broken at the elevator, aileron and rudder "
+                   "commands (controller.margins): the least of the three loops broken one at a time (the others "
+                   "closed), as disk_gain_margin and disk_phase_margin judge it, and all three perturbed at once. Each "
+                   "is the margin of the LTI loop the law forms at that instant (its first-move gain around the model "
+                   "frozen there), not a margin of the nonlinear, time-varying loop or of the LP limiter; 0 where that "
+                   "loop is already unstable.", _drawn_signals(panels, "modes"), categories=("margins",))
 
 
 def _paper_damping_ref(runs: list[dict]) -> tuple:
@@ -251,26 +250,74 @@ def diff_series(a, b, col: str) -> tuple[np.ndarray, np.ndarray]:
 
 
 def difference_figure(truth: dict, jsb: dict, title: str):
+    """JSBSim - truth of the six channels, two columns of three panels, at the printed size of the others."""
     from matplotlib.figure import Figure
     import matplotlib
-    with matplotlib.rc_context(plots.FONTS):
-        fig = Figure(figsize=(10, 6.4))
+    width, panel = plots.FIG_WIDTH_IN, 0.8
+    height = plots.TITLE_IN + 0.1 + 3 * panel + 2 * 0.12 + plots.BOTTOM_IN
+    with matplotlib.rc_context(plots.COMPACT_FONTS):
+        fig = Figure(figsize=(width, height))
         plots.AggCanvas(fig)
         axes = fig.subplots(3, 2, sharex=True).ravel()
         for ax, (col, label) in zip(axes, DIFF_CHANNELS):
             t, d = diff_series(truth["df"], jsb["df"], col)
-            ax.plot(t, d, color="k", lw=1.0)
+            ax.plot(t, d, color="k", lw=0.9)
             ax.set_ylabel(label)
             ax.grid(True, alpha=0.3)
         for ax in axes[-2:]:
             ax.set_xlabel("time t (s)")
-        fig.suptitle(plots.escape(title) + ": JSBSim − truth (angles wrapped)")
-        fig.tight_layout()
+        fig.subplots_adjust(left=plots.LEFT_IN / width, right=1 - plots.RIGHT_IN / width, wspace=0.55,
+                            bottom=plots.BOTTOM_IN / height, top=1 - (plots.TITLE_IN + 0.1) / height,
+                            hspace=0.12 / panel)
+        fig.suptitle(plots.escape(title) + ": JSBSim − truth (angles wrapped)", y=1 - 0.04 / height, va="top",
+                     fontsize=plots.COMPACT_FONTS["axes.titlesize"])
     return fig
 
 
+KEY_FIGURES = {"roll": ("Fig. 2", "Fig. 4", "Fig. 3", "Fig. 6"), "alpha_pulse": ("Fig. 7", "Fig. 8", "Fig. 9"),
+               "beta_pulse": ("Fig. 10", "Fig. 11", "Fig. 12")}  # the body's page; the rest to the appendix
+KEY_COUNT = 4  # figures on a scenario's page at most (two rows of two at their printed size)
+PAGE_IN = 8.9  # height on an A4 page for the key figures (inches, below the scenario's heading and text)
+ROW_EXTRA_IN = 0.8  # a row's mark and caption lines
+DPI = 150  # the scenario figures' pixels per inch: 548 px across, at their printed width (3.65 in)
+
+
+def _figure(fig, caption: str, signals, paper_figure: str = "", categories: tuple = (), key: bool = False):
+    out = document.Figure(plots.png_b64(fig, DPI), caption, paper_figure, size="half",
+                          signals=tuple(sorted(set(signals))), categories=categories, key=key)
+    out.height_in = float(fig.get_size_inches()[1])
+    return out
+
+
+def page_height_in(figs: list) -> float:
+    """The height the figures take laid out two to a row, in order (marks and captions included)."""
+    return sum(max(f.height_in for f in figs[i:i + 2]) + ROW_EXTRA_IN for i in range(0, len(figs), 2))
+
+
+def choose_key(figs: list) -> None:
+    """The scenario page's figures: the manoeuvre's own first, then those whose verdicts did not all pass
+    (worst first), as many as fit one page; the others go to the appendix (key False)."""
+    from reports import marks
+    candidates = [f for f in figs if f.key] + sorted(
+        (f for f in figs if not f.key and f.mark and f.mark.kind != "PASS"),
+        key=lambda f: -marks.SEVERITY.get(f.mark.kind, 2))
+    chosen = []
+    for f in candidates:
+        if len(chosen) < KEY_COUNT and page_height_in(chosen + [f]) <= PAGE_IN:
+            chosen.append(f)
+    for f in figs:
+        f.key = any(f is c for c in chosen)
+
+
+def _drawn_signals(panels: list[Panel], table: str = "history") -> list[tuple[str, str]]:
+    return [(table, p.signal[0]) for p in panels]
+
+
 def scenario_figures(runs: list[dict], by_case: bool) -> list[document.Figure]:
-    """The figures of one scenario's runs (one or several configurations, one or two plants)."""
+    """The figures of one scenario's runs (one or several configurations, one or two plants), each with
+    the signals it draws and its verdict mark (reports.marks); the key ones (the manoeuvre's own figures)
+    flagged for the scenario's page."""
+    from reports import marks
     info = runs[0]["info"]
     name = runs[0]["scenario"]
     paper = is_paper_run(info)
@@ -278,40 +325,43 @@ def scenario_figures(runs: list[dict], by_case: bool) -> list[document.Figure]:
     kind = info["scenario"].get("claims") if paper else commanded_kind(flown[0]["df"] if flown else None)
     series = plots.make_series(flown, by_case)
     targets = run_targets(runs, claims=paper)  # a custom run's figures carry no paper lines
+    key_numbers = KEY_FIGURES.get(kind, ())
     out, drawn = [], set()
     for fig_no, caption, panels in _specs(kind, paper, info, series, _claim_threshold(runs, "surface_rates_limited")):
         title, _, detail = caption.partition(": ")
         panels = _with_targets(panels, targets)
         drawn |= {p.signal[0] for p in panels}
         fig = plots.overlay(series, panels, f"{name}: {title}")
+        key = fig_no in key_numbers
         if paper:
-            out.append(document.Figure(plots.png_b64(fig), f"{PAPER_CAPTIONS[fig_no]}: {detail}. Thin dashed "
-                                       "lines: the paper's thresholds (harness.metrics claims) and the targets the "
-                                       "general criteria judged.", fig_no))
+            out.append(_figure(fig, f"{PAPER_CAPTIONS[fig_no]}: {detail}. Thin dashed lines: the paper's thresholds "
+                               "(harness.metrics claims) and the targets the general criteria judged.",
+                               _drawn_signals(panels), fig_no, key=key))
         else:  # no paper expectations (after the dash) for a custom manoeuvre
             head = title[0].upper() if title[0].isascii() else title[0]  # "α tracking", not "Α tracking"
-            out.append(document.Figure(plots.png_b64(fig), f"{head}{title[1:]}: "
-                                       f"{detail.split(' — ')[0]}. Dashed: the targets the criteria judged."))
+            out.append(_figure(fig, f"{head}{title[1:]}: {detail.split(' — ')[0]}. Dashed: the targets the criteria "
+                               "judged.", _drawn_signals(panels), key=key))
     extra = [Panel(*TARGET_PANELS[sig], refs=()) for sig in dict.fromkeys(t["signal"] for t in targets)
              if sig not in drawn and sig in TARGET_PANELS]
     if extra:
-        fig = plots.overlay(series, _with_targets(extra, targets), f"{name}: judged targets")
-        out.append(document.Figure(plots.png_b64(fig), "Judged targets on signals not drawn above (holds of the "
-                                   "channels not commanded): the bands the criteria judged."))
+        panels = _with_targets(extra, targets)
+        fig = plots.overlay(series, panels, f"{name}: judged targets")
+        out.append(_figure(fig, "Judged targets on signals not drawn above (holds of the channels not commanded): "
+                           "the bands the criteria judged.", _drawn_signals(panels)))
     eps = [Panel(r"$\epsilon_P$ (rad/s)", ("eps_p", r"$\epsilon_P$")),
            Panel(r"$\epsilon_\alpha$ (deg)", ("eps_alpha", r"$\epsilon_\alpha$"), scale=DEG),
            Panel(r"$\epsilon_\beta$ (deg)", ("eps_beta", r"$\epsilon_\beta$"), scale=DEG)]
-    out.append(document.Figure(plots.png_b64(plots.overlay(series, eps, f"{name}: LP relaxation")),
-                               "LP relaxation ε of the three references (0 where the limiter is inactive)."))
+    out.append(_figure(plots.overlay(series, eps, f"{name}: LP relaxation"),
+                       "LP relaxation ε of the three references (0 where the limiter is inactive).", _drawn_signals(eps)))
     with_modes = [r for r in flown if not r["modes"].empty]
     if with_modes:
         mseries = plots.make_series(with_modes, by_case, table="modes")
         panels = _with_targets([Panel("least damping ratio ζ (–)", ("min_damping", r"$\zeta_{min}$"),
                                       refs=_paper_damping_ref(runs)),
                                 Panel("max Re(s) (1/s)", ("max_real_s_1_s", "max Re s"))], run_targets(runs, "modes"))
-        out.append(document.Figure(plots.png_b64(plots.overlay(mseries, panels, f"{name}: frozen-time closed loop")),
-                                   "Frozen-time closed loop every 0.1 s (the law around the reduced model of the "
-                                   "aircraft as damaged): least damping ratio and largest pole real part."))
+        out.append(_figure(plots.overlay(mseries, panels, f"{name}: frozen-time closed loop"),
+                           "Frozen-time closed loop every 0.1 s (the law around the reduced model of the aircraft as "
+                           "damaged): least damping ratio and largest pole real part.", _drawn_signals(panels, "modes")))
     with_margins = [r for r in with_modes if {"disk_gm_de_db", "disk_pm_de_deg", "disk_gm_multi_db"} <= set(r["modes"])]
     if with_margins:
         out.append(margins_figure(with_margins, by_case, name, runs))
@@ -321,5 +371,7 @@ def scenario_figures(runs: list[dict], by_case: bool) -> list[document.Figure]:
     for label, by_plant in cases.items():
         if {"truth", "jsbsim"} <= set(by_plant):
             fig = difference_figure(by_plant["truth"], by_plant["jsbsim"], label)
-            out.append(document.Figure(plots.png_b64(fig), f"Plant difference JSBSim − truth, {label}."))
+            out.append(_figure(fig, f"Plant difference JSBSim − truth, {label}.", ()))
+    marks.mark_figures(out, runs, paper)
+    choose_key(out)
     return out

@@ -32,7 +32,13 @@ CASE_COLORS = ("tab:blue", "tab:orange", "tab:green", "tab:purple", "tab:brown",
 PLANT_NAME = {"truth": "truth", "jsbsim": "JSBSim"}
 MARK_EVERY = 50  # samples between markers (0.5 s at 10 ms)
 FONTS = {"font.size": 10, "axes.labelsize": 10, "axes.titlesize": 11, "legend.fontsize": 8,
-         "xtick.labelsize": 9, "ytick.labelsize": 9}
+         "xtick.labelsize": 9, "ytick.labelsize": 9}  # the extension sections' full-width figures
+# the scenario figures (overlay): drawn at their printed size (two to an A4 row), fonts in points as printed
+FIG_WIDTH_IN = 3.65
+COMPACT_FONTS = {"font.size": 6.5, "axes.labelsize": 6.5, "axes.titlesize": 7.5, "legend.fontsize": 5.5,
+                 "xtick.labelsize": 6, "ytick.labelsize": 6, "lines.linewidth": 1.0}
+LEFT_IN, RIGHT_IN, BOTTOM_IN, TITLE_IN, LEGEND_ROW_IN, PANEL_IN, GAP_IN = 0.55, 0.08, 0.32, 0.2, 0.105, 0.8, 0.07
+
 COMMAND_STYLE = {"pilot": {"color": "k", "ls": "-", "lw": 0.9, "drawstyle": "steps-post"},
                  "prefiltered": {"color": "0.45", "ls": (0, (5, 2)), "lw": 1.1},
                  "HQ model": {"color": "0.45", "ls": (0, (5, 2)), "lw": 1.1},
@@ -133,14 +139,27 @@ def failure_onsets(series: list[Series]) -> list[float]:
     return sorted(times)
 
 
-def _draw_panel(ax, series: list[Series], panel: Panel, onsets: list[float]):
+def _ref_colours(panels: list[Panel]) -> dict[str, str]:
+    """One colour per distinct reference label over the whole figure (its shared legend names each once)."""
+    labels = list(dict.fromkeys(ref.label for p in panels for ref in p.refs))
+    return {lab: REF_COLORS[i % len(REF_COLORS)] for i, lab in enumerate(labels)}
+
+
+def _series_label(s: Series, series: list[Series], by_case: bool) -> str:
+    """A trace's legend text: the plant (one configuration), or nothing when the figure compares runs (its
+    legend then names each run once by colour and each plant once by line style: proxies, not traces)."""
+    if by_case:
+        return "_nolegend_"
+    return escape(s.name)
+
+
+def _draw_panel(ax, series: list[Series], panel: Panel, onsets: list[float], ref_colour: dict, by_case: bool):
     col, name = panel.signal
     for s in series:
         if col not in s.df or s.df.empty:
             continue
-        label = escape(s.name) if len(series) > 1 else f"{name} ({escape(s.name)})"
-        ax.plot(s.df.t_s, s.df[col] * panel.scale, color=s.color, ls=s.ls, lw=1.4, marker=s.marker, ms=4.5,
-                mfc="none", markevery=(s.mark_offset, MARK_EVERY), label=label)
+        ax.plot(s.df.t_s, s.df[col] * panel.scale, color=s.color, ls=s.ls, lw=1.1, marker=s.marker, ms=3.2,
+                mfc="none", markevery=(s.mark_offset, MARK_EVERY), label=_series_label(s, series, by_case))
     for ccol, kind in panel.commands:
         drawn = []
         for s in series:
@@ -151,12 +170,14 @@ def _draw_panel(ax, series: list[Series], panel: Panel, onsets: list[float]):
                 continue  # the same command as a series already drawn: one legend entry
             style = dict(COMMAND_STYLE[kind])
             style.setdefault("color", s.color)
-            label = kind if (not drawn and kind != "relaxed ref") or len(series) == 1 else f"{kind} ({escape(s.name)})"
+            if kind == "relaxed ref":  # one entry: dotted, in each trace's colour
+                label = "relaxed ref (dotted, trace colour)" if len(series) > 1 else kind
+            else:
+                label = kind if not drawn or len(series) == 1 else f"{kind} ({escape(s.name)})"
             ax.plot(s.df.t_s, y, label=label, **style)
             drawn.append(y)
-    ref_labels = list(dict.fromkeys(ref.label for ref in panel.refs))
     for ref in panel.refs:
-        style = dict(REF_STYLE, color=REF_COLORS[ref_labels.index(ref.label) % len(REF_COLORS)])
+        style = dict(REF_STYLE, color=ref_colour[ref.label])
         if ref.t is not None:
             ax.axvline(ref.t, label=escape(ref.label), **style)
         elif ref.about:
@@ -178,27 +199,68 @@ def _draw_panel(ax, series: list[Series], panel: Panel, onsets: list[float]):
             ax.hlines(ref.y, t0, ref.t1 if ref.t1 is not None else t_end, label=escape(ref.label), **style)
     for t in onsets:
         ax.axvline(t, label=f"failure onset ({t:.2f} s)", **FAILURE_STYLE)
-    handles, labels = ax.get_legend_handles_labels()
-    unique = {}
-    for h, lab in zip(handles, labels):
-        unique.setdefault(lab, h)  # one entry per label (several refs share one text)
-    ax.legend(unique.values(), unique.keys(), loc="best", ncol=2 if len(unique) > 4 else 1, framealpha=0.85)
     ax.set_ylabel(panel.ylabel)
     ax.grid(True, alpha=0.3)
 
 
-def overlay(series: list[Series], panels: list[Panel], title: str) -> Figure:
-    """One figure, one panel per Panel, sharing the time axis; title is user text (escaped)."""
-    with matplotlib.rc_context(FONTS):
-        fig = Figure(figsize=(10, 0.9 + 2.2 * len(panels)))
+def _proxies(series: list[Series]) -> list[tuple]:
+    """A comparison's legend: each run once (its colour, solid) and each plant once (its line style and
+    marker, black) instead of one entry per (run, plant) trace."""
+    from matplotlib.lines import Line2D
+    runs, plants = {}, {}
+    for s in series:
+        runs.setdefault(s.name.rsplit(" · ", 1)[0], s.color)
+        plants.setdefault(s.plant, (s.ls, s.marker))
+    out = [(Line2D([], [], color=c, lw=2.0), escape(name)) for name, c in runs.items()]
+    out += [(Line2D([], [], color="k", ls=ls, marker=mk, mfc="none", ms=3.2, lw=1.1), PLANT_NAME.get(p, p))
+            for p, (ls, mk) in plants.items()]
+    return out
+
+
+def _legend_layout(labels: list[str]) -> tuple[list[str], int, int]:
+    """(labels, columns, text lines) of a figure legend: as many columns as the longest label allows in the
+    figure's width; a label longer than one column is wrapped (never cut)."""
+    import textwrap
+    longest = max((len(lab) for lab in labels), default=0)
+    ncol = 3 if longest <= 24 else 2
+    width = {3: 24, 2: 38}[ncol]
+    wrapped = [lab if len(lab) <= width or "$" in lab else "\n".join(textwrap.wrap(lab, width)) for lab in labels]
+    lines = [w.count("\n") + 1 for w in wrapped]
+    per_col = -(-len(lines) // ncol)  # matplotlib fills the columns first (the first ones one longer)
+    rows = max([1] + [sum(lines[i:i + per_col]) for i in range(0, len(lines), per_col)])
+    return wrapped, ncol, rows
+
+
+def overlay(series: list[Series], panels: list[Panel], title: str, width_in: float = FIG_WIDTH_IN) -> Figure:
+    """One figure, one panel per Panel, sharing the time axis; title is user text (escaped). The legend is
+    the figure's, above the panels (it never covers a trace), each label once; the layout is fixed (margins
+    in inches), not searched (tight_layout and a legend's "best" place were most of a figure's time)."""
+    by_case = any(" · " in s.name for s in series)
+    with matplotlib.rc_context(COMPACT_FONTS):
+        ref_colour = _ref_colours(panels)
+        onsets = failure_onsets(series)
+        fig = Figure(figsize=(width_in, 1.0))
         AggCanvas(fig)
         axes = fig.subplots(len(panels), 1, sharex=True, squeeze=False)[:, 0]
-        onsets = failure_onsets(series)
         for ax, panel in zip(axes, panels):
-            _draw_panel(ax, series, panel, onsets)
+            _draw_panel(ax, series, panel, onsets, ref_colour, by_case)
+        entries = {}
+        for h, lab in (_proxies(series) if by_case else []):
+            entries.setdefault(lab, h)
+        for ax in axes:
+            for h, lab in zip(*ax.get_legend_handles_labels()):
+                entries.setdefault(lab, h)  # one entry per label (several refs share one text)
+        labels, ncol, rows = _legend_layout(list(entries.keys()))
+        top_in = TITLE_IN + LEGEND_ROW_IN * rows
+        height = top_in + PANEL_IN * len(panels) + GAP_IN * (len(panels) - 1) + BOTTOM_IN
+        fig.set_size_inches(width_in, height)
+        fig.subplots_adjust(left=LEFT_IN / width_in, right=1 - RIGHT_IN / width_in, bottom=BOTTOM_IN / height,
+                            top=1 - top_in / height, hspace=GAP_IN / PANEL_IN)
+        fig.legend(list(entries.values()), labels, loc="upper center", ncol=ncol, frameon=False,
+                   bbox_to_anchor=(0.5, 1 - TITLE_IN / height), borderaxespad=0.1, handlelength=2.0,
+                   columnspacing=1.0, labelspacing=0.25)
         axes[-1].set_xlabel("time t (s)")
-        axes[0].set_title(escape(title))
-        fig.tight_layout()
+        fig.suptitle(escape(title), y=1 - 0.04 / height, va="top", fontsize=COMPACT_FONTS["axes.titlesize"])
     return fig
 
 

@@ -61,6 +61,10 @@ def number_document(doc: Document) -> list[dict]:
                     b.number = counters["table"]
             walk(s.subsections(), s.number + ".", level + 1)
 
+    for b in doc.front:  # the first page's table(s): numbered first
+        if isinstance(b, Table) and b.caption:
+            counters["table"] += 1
+            b.number = counters["table"]
     walk(doc.sections, "", 1)
     return toc
 

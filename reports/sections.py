@@ -13,11 +13,11 @@ reports.document.Section, or None when it has nothing to say about these runs::
         return Section("Identified derivatives", [Table(["derivative", "truth", "identified"], rows)]) \
             if rows else None
 
-Each run is a dict (reports.build.load_run plus the case keys): "path", "info" (run.json),
+Each run is a dict (reports.runs.load_run plus the case keys): "path", "info" (run.json),
 "df" (history.csv), "modes" (modes.csv), "metrics" (metrics.json), "scenario", "plant",
 "label" (display name of the configuration), "case_index". Figures: reports.plots
 (make_series, overlay, png_b64) and document.Figure. The builders' sections go after the
-scenario sections and before provenance, sorted by (order, module, function name); every module
+scenario sections and before the appendices, sorted by (order, module, function name); every module
 in the reports package is imported to find them. A builder that raises is reported in the
 document as a section saying so (the rest of the report is still built). The builders run in one
 of the report's figure processes (reports.pool), all in one, in order: what they return is the
@@ -34,7 +34,8 @@ from typing import Callable
 from reports.document import Section
 
 BUILDERS: list[tuple[int, str, Callable]] = []
-CORE_MODULES = {"build", "document", "figures", "plots", "render", "sections", "verdicts"}
+CORE_MODULES = {"build", "cases", "comparison", "document", "figures", "front", "marks", "plots", "provenance",
+                "render", "runs", "scenario_page", "sections", "verdicts"}
 
 
 def section_builder(order: int = 50):

@@ -10,7 +10,6 @@ A case is one configuration (run label) of a scenario flown on one or more plant
 from __future__ import annotations
 
 import math
-import re
 
 import numpy as np
 
@@ -30,14 +29,6 @@ def fmt(v, spec=".4g") -> str:
     except (TypeError, ValueError):
         return str(v)
     return "—" if math.isnan(f) else format(f, spec)
-
-
-def first_sentence(text: str, limit: int = 160) -> str:
-    """The description's first sentence (a period followed by a capital), at most `limit` chars."""
-    text = " ".join(str(text).split())
-    m = re.search(r"\.\s+(?=[A-Z])", text)
-    text = text[:m.start() + 1] if m else text
-    return text if len(text) <= limit else text[:limit - 1] + "…"
 
 
 def gates(c: dict) -> bool:
@@ -85,6 +76,32 @@ def judged(run: dict, key: str) -> list[dict]:
     return items
 
 
+def effective(run: dict, key: str, c: dict) -> dict:
+    """A verdict as it counts in this report: the ablation's general criteria do not gate (it gates on
+    limiter_matters alone, as vvroll validate)."""
+    if key == "criteria" and run.get("ablation") and gates(c):
+        return dict(c, gating=False, note=(c.get("note", "") + "; " if c.get("note") else "")
+                    + "the ablation gates only on limiter_matters")
+    return c
+
+
+def kind_of(run: dict, key: str, c: dict) -> str:
+    """PASS, FAIL (gating), finding, info or NOT EVALUATED: what the report shows for one verdict."""
+    c = effective(run, key, c)
+    return shown(c, gates(c))[0]
+
+
+def value_text(c: dict) -> str:
+    """The measured value with its unit, as the tables show it ("1.918 dB")."""
+    unit = c.get("unit", "")
+    return f"{fmt(c.get('value'))}{'' if unit in ('', '-') else ' ' + unit}"
+
+
+def needs_text(c: dict) -> str:
+    unit = c.get("unit", "")
+    return f"{c.get('op', '')} {fmt(c.get('threshold'))}{'' if unit in ('', '-') else ' ' + unit}".strip()
+
+
 def rows_for(cases: list[dict], plants: list[str], key: str) -> list[dict]:
     """One row per (case, claim): the claim and a cell per plant (value, verdict, css)."""
     rows = []
@@ -104,9 +121,7 @@ def rows_for(cases: list[dict], plants: list[str], key: str) -> list[dict]:
                     continue
                 v = verdict_of(found)
                 status = r["info"].get("status")
-                if key == "criteria" and r.get("ablation") and gates(found):
-                    found = dict(found, gating=False, note=(found.get("note", "") + "; " if found.get("note") else "")
-                                 + "the ablation gates only on limiter_matters")
+                found = effective(r, key, found)
                 kind, text, css = shown(found, gates(found))
                 cells[p] = {"value": found.get("value"), "verdict": v, "kind": kind, "css": css,
                             "gating": gates(found), "note": found.get("note", ""),
@@ -115,15 +130,36 @@ def rows_for(cases: list[dict], plants: list[str], key: str) -> list[dict]:
     return rows
 
 
-def table_for(rows: list[dict], plants: list[str], caption: str, with_figure: bool) -> Table:
-    """with_figure: the claim's paper figure column (for general criteria: their category)."""
-    header = ["run", "claim"] + (["paper figure" if with_figure is True else "category"] if with_figure else []) + \
-        ["description"] + [f"{p}: {h}" for p in plants for h in ("measured", "verdict")] + ["threshold", "note"]
+def all_pass(row: dict) -> bool:
+    return all(cell is None or cell["verdict"] == "PASS" for cell in row["cells"].values()) and \
+        any(cell is not None for cell in row["cells"].values())
+
+
+def table_for(rows: list[dict], plants: list[str], caption: str, with_figure: bool, fold: bool = False) -> Table:
+    """One row per (run, verdict): the measured value and verdict on each plant beside each other, the
+    threshold, then what is judged and what happened (the verdict's note) in one text column. with_figure:
+    the claim's paper figure column (for general criteria: their category). fold: the rows that PASS on
+    every plant become one row per run naming each with its measured values (nothing is dropped: a
+    reviewer reads what did not pass first). The run column only when the rows hold several runs."""
+    several = len({id(row["case"]) for row in rows}) > 1
+    header = (["run"] if several else []) + ["claim"] + \
+        (["paper figure" if with_figure is True else "category"] if with_figure else []) + \
+        [f"{p}: {h}" for p in plants for h in ("measured", "verdict")] + ["threshold", "what is judged: what happened"]
     body = []
+    folded = {}  # case label -> ["id 1.2 | 1.3 s", ...]
+    if fold:
+        for row in rows:
+            if all_pass(row):
+                c = row["claim"]
+                values = " | ".join(fmt(cell["value"]) if cell else "—" for cell in row["cells"].values())
+                unit = c.get("unit", "")
+                folded.setdefault(row["case"]["label"], []).append(
+                    f"{c['claim_id']} {values}{'' if unit in ('', '-') else ' ' + unit}")
+        rows = [row for row in rows if not all_pass(row)]
     for row in rows:
         c = row["claim"]
-        line = [row["case"]["label"], c["claim_id"]] + ([c.get("figure", "")] if with_figure else []) + \
-            [c.get("description", "")]
+        line = ([row["case"]["label"]] if several else []) + [c["claim_id"]] + \
+            ([c.get("figure", "")] if with_figure else [])
         for p in plants:
             cell = row["cells"][p]
             line += [Cell("—", WARN, True), Cell("not run", WARN)] if cell is None else \
@@ -131,9 +167,15 @@ def table_for(rows: list[dict], plants: list[str], caption: str, with_figure: bo
         line.append(f"{c.get('op', '')} {fmt(c.get('threshold'))} {c.get('unit', '')}")
         notes = list(dict.fromkeys(f"{p}: {cell['note']}" if len(plants) > 1 else cell["note"]
                                    for p, cell in row["cells"].items() if cell and cell.get("note")))
-        line.append("; ".join(notes))
+        line.append(c.get("description", "") + (": " + "; ".join(notes) if notes else ""))
         body.append(line)
-    return Table(header, body, caption)
+    for label, items in folded.items():
+        text = f"{len(items)} PASS on every plant ({' | '.join(plants)})" + (f", {label}" if several else "")
+        body.append(([label] if several else []) + [Cell("folded", PASS)] + [""] * (len(header) - 2 - several) +
+                    [Cell(f"{text}: " + "; ".join(items), PASS)])
+    widths = ([10] if several else []) + [16] + ([7] if with_figure else []) + [6, 8] * len(plants) + [8]
+    widths.append(max(20, 100 - sum(widths)))
+    return Table(header, body, caption, widths=widths)
 
 
 def banner_line(group: str, rows: list[dict], plants: list[str]) -> BannerLine:
@@ -186,58 +228,30 @@ def banner_line(group: str, rows: list[dict], plants: list[str]) -> BannerLine:
     return BannerLine(group, headline, css, GATES.get(group, ""), details)
 
 
-def summary_table(cases: list[dict], plants: list[str], rows: list[dict]) -> Table:
-    """Per run: how many of its verdicts pass on each plant, and which do not."""
-    body = []
-    for case in cases:
-        mine = [r for r in rows if r["case"] is case]
-        if not mine:
-            continue
-        line = [case["label"]]
-        for p in plants:
-            cells = [r["cells"][p] for r in mine if r["cells"].get(p) is not None]
-            if not cells:
-                line.append(Cell("not run", WARN))
-                continue
-            npass = sum(c["verdict"] == "PASS" for c in cells)
-            gated = sum(c["verdict"] == "FAIL" and c["gating"] for c in cells)  # findings and info: amber/plain
-            line.append(Cell(f"{npass}/{len(cells)} PASS", FAIL if gated else (PASS if npass == len(cells) else WARN)))
-        bad = list(dict.fromkeys(f"{r['claim']['claim_id']} {c['text']}" for r in mine for c in r["cells"].values()
-                                 if c is not None and c["verdict"] != "PASS"))
-        line.append("; ".join(bad))
-        body.append(line)
-    return Table(["run"] + plants + ["not passing"], body, "General criteria per run.")
-
-
 def scenario_verdicts(cases: list[dict], plants: list[str]) -> Section:
-    """Every verdict of one scenario's runs: its claims and its general criteria in full."""
+    """Every verdict of one scenario's runs: its claims and its general criteria, the rows that pass on
+    every plant folded (named, with their values, in one row per run)."""
     sec = Section("Verdicts of this scenario")
     claims = rows_for(cases, plants, "claims")
     if claims:
-        sec.add(table_for(claims, plants, "Claims of this scenario's runs.", True))
+        sec.add(table_for(claims, plants, "Claims of this scenario's runs (rows passing on every plant folded).",
+                          True, fold=True))
     crit = rows_for(cases, plants, "criteria")
-    sec.add(table_for(crit, plants, "General criteria of this scenario's runs.", "category") if crit else
+    sec.add(table_for(crit, plants, "General criteria of this scenario's runs (rows passing on every plant folded).",
+                      "category", fold=True) if crit else
             "These runs carry no general criteria (their metrics.json predates them).")
     return sec
 
 
 def findings_line(cases: list[dict], plants: list[str]) -> BannerLine:
-    """Beyond-the-paper demonstrations: one finding per case, with how its claims came out."""
-    details, any_fail = [], False
-    for case in cases:
-        rows = rows_for([case], plants, "claims") + rows_for([case], plants, "criteria")
-        cells = [c for row in rows for c in row["cells"].values() if c is not None]
-        failed = sorted({row["claim"]["claim_id"] for row in rows for c in row["cells"].values()
-                         if c is not None and c["verdict"] == "FAIL"})
-        any_fail |= bool(failed)
-        npass = sum(c["verdict"] == "PASS" for c in cells)
-        desc = first_sentence(case["description"])
-        what = f"{npass}/{len(cells)} verdicts PASS" + (f"; findings (FAIL, not gating): {', '.join(failed)}"
-                                                        if failed else "")
-        details.append(f"{case['label']}: {what}" + (f" — {desc}" if desc else ""))
+    """Beyond-the-paper demonstrations: how many, and whether any of their verdicts failed (findings)."""
+    failed = sorted({row["claim"]["claim_id"] for case in cases
+                     for row in rows_for([case], plants, "claims") + rows_for([case], plants, "criteria")
+                     for c in row["cells"].values() if c is not None and c["verdict"] == "FAIL"})
     n = len(cases)
-    return BannerLine("beyond the paper", f"{n} finding{'s' * (n != 1)}", WARN if any_fail else INFO,
-                      GATES["beyond the paper"], details)
+    return BannerLine("beyond the paper", f"{n} demonstration{'s' * (n != 1)}" +
+                      (f", {len(failed)} verdicts with findings" if failed else ", every verdict PASS"),
+                      WARN if failed else INFO, GATES["beyond the paper"])
 
 
 def runs_line(runs: list[dict]) -> BannerLine:
@@ -251,43 +265,21 @@ def runs_line(runs: list[dict]) -> BannerLine:
                        for r in bad])
 
 
-def verdict_sections(cases: list[dict], plants: list[str]) -> tuple[list[BannerLine], Section]:
-    """The banner lines and the 'Verdicts' section (one table per group)."""
+def banner_lines(cases: list[dict], plants: list[str]) -> list[BannerLine]:
+    """One line per verdict group: the paper's claims (paper scenarios), the general criteria (every run),
+    the beyond-the-paper demonstrations, custom runs' claim sets, and the runs' completion."""
     by_group = {g: [c for c in cases if c["group"] == g] for g in ("paper", "beyond the paper", "custom")}
-    banner, section = [], Section("Verdicts", anchor="verdicts")
+    banner = []
     if by_group["paper"]:
-        rows = rows_for(by_group["paper"], plants, "claims")
-        banner.append(banner_line("paper claims", rows, plants))
-        section.add(Section("Paper claims", [
-            "The paper's claims on its three scenarios (thresholds read from its figures; harness.metrics).",
-            table_for(rows, plants, "The paper's claims, measured on each plant.", True)]))
+        banner.append(banner_line("paper claims", rows_for(by_group["paper"], plants, "claims"), plants))
     crit_rows = rows_for(cases, plants, "criteria")
-    if crit_rows:
-        banner.append(banner_line("general criteria", crit_rows, plants))
-        section.add(Section("General criteria", [
-            "Criteria judged on every run whatever its scenario (harness.metrics, group \"general\"; "
-            "thresholds overridable in the scenario's [criteria] table).",
-            summary_table(cases, plants, crit_rows),
-            table_for([r for r in crit_rows if any(c is not None and c["verdict"] != "PASS"
-                                                    for c in r["cells"].values())], plants,
-                      "General criteria not passing on some plant (every criterion of a run: in its scenario's "
-                      "section).", "category")]))
-    else:
-        banner.append(BannerLine("general criteria", "not evaluated: these runs' metrics.json has no "
-                                 "\"criteria\" (made before the general criteria existed)", WARN,
-                                 GATES["general criteria"]))
-        section.add(Section("General criteria", ["None of these runs carries general criteria."]))
+    banner.append(banner_line("general criteria", crit_rows, plants) if crit_rows else
+                  BannerLine("general criteria", "not evaluated: these runs' metrics.json has no \"criteria\" (made "
+                             "before the general criteria existed)", WARN, GATES["general criteria"]))
     if by_group["beyond the paper"]:
         banner.append(findings_line(by_group["beyond the paper"], plants))
-        rows = rows_for(by_group["beyond the paper"], plants, "claims")
-        section.add(Section("Beyond the paper", [
-            "Demonstrations outside the paper's scenarios, judged against the paper's thresholds where a claim "
-            "set applies; documented as findings, not gates.",
-            table_for(rows, plants, "Beyond the paper: the paper's claims applied off the design case.", True)]))
     custom_rows = rows_for(by_group["custom"], plants, "claims")
     if custom_rows:
         banner.append(banner_line("custom runs' claims", custom_rows, plants))
-        section.add(Section("Custom runs' claims", [
-            table_for(custom_rows, plants, "Claim sets requested by custom scenarios (claims = ...).", False)]))
     banner.append(runs_line([r for c in cases for r in c["runs"].values()]))
-    return banner, section
+    return banner

@@ -64,24 +64,72 @@ def paper_report(truth_runs, tmp_path_factory):
     return html, pdf
 
 
-def test_html_opens_on_the_verdict_then_contents_then_details(paper_report):
+def test_html_opens_on_the_verdict_then_matrix_then_contents_then_body_then_appendices(paper_report):
     html, _ = paper_report
     text = html.read_text()
     n_claims = sum(len(metrics.CLAIMS[k]) for k in ("roll", "alpha_pulse", "beta_pulse"))
     banner = text.index('class="banner"')
-    assert banner < text.index("Contents") < text.index('id="verdicts"') < text.index('id="scenarios"') \
-        < text.index('id="provenance"')
+    assert banner < text.index('class="matrix') < text.index("What did not pass, in full") < text.index("Contents") \
+        < text.index('id="scenarios"') < text.index('id="appendix-figures"') < text.index('id="provenance"')
     head = text[banner:text.index("Contents")]
+    # one overall line: the synthetic gating FAIL makes it FAIL, named with its value
+    assert "overall verdict: FAIL — 1 gating FAIL" in head
+    assert "vv-roll-rudder-failure on truth: least_damping 0.3 (needs &lt;= 0.1)" in head
     assert f"paper claims: {n_claims}/{n_claims} PASS on truth" in head
     assert "general criteria: 1/3 PASS on truth (1 FAIL, 1 not evaluated)" in head
-    assert "least_damping FAIL" in head  # the failing criterion is named on the first screen
     assert "runs: 3 runs on truth, all completed" in head
-    # the summary lists what does not pass; each scenario's section holds its verdicts in full
+    assert "…" not in head  # nothing cut off
+    # each scenario's page holds its verdicts; rows passing everywhere are folded, the FAIL row kept
     assert len(re.findall(r"<h4>[0-9.]+ Verdicts of this scenario</h4>", text)) == 3
-    assert "General criteria per run." in text and text.count(">departure_bounds<") == 1
-    # the table of contents links to every section
+    assert ">least_damping<" in text and ">departure_bounds<" not in text and "departure_bounds 0.5" in text
+    # the table of contents links to every top-level and scenario section
     for anchor in re.findall(r'<section id="([^"]+)"', text):
-        assert f'href="#{anchor}"' in text, anchor
+        if anchor in {"scenarios", "appendix-figures", "provenance"}:
+            assert f'href="#{anchor}"' in text, anchor
+
+
+def test_the_first_page_matrix_lists_every_runs_verdicts_with_the_failing_value(paper_report, truth_runs):
+    """A FAIL in one run shows in the matrix, in its run's row, red, with its measured value; every run has
+    a row and every verdict is counted in it."""
+    from reports import front
+    dirs = [paper_report[0].parent.parent / n for n in ("roll", "alpha", "beta")]
+    runs = [load_run(d) for d in dirs]
+    doc = build_document(runs, "TEST")
+    table = doc.front[0]
+    assert table.css == "matrix" and table.header[0] == "run"
+    rows = {row[0].text: row for row in table.cells()}
+    assert set(rows) == {"vv-roll-rudder-failure", "alpha-pulse", "beta-pulse"}
+    for label, row in rows.items():
+        run = next(r for r in runs if r["label"] == label)
+        n = len(run["metrics"]["claims"]) + len(run["metrics"].get("criteria") or [])
+        counted = sum(int(c.text.split()[1].split("/")[1]) for c in row[1:] if c.text != "—")
+        assert counted == n, (label, counted, n)
+    other = table.header.index("other")  # the synthetic criteria have no category
+    cell = rows["vv-roll-rudder-failure"][other]
+    assert cell.css == "fail" and cell.text.startswith("✗ 1/3") and "✗ least_damping 0.3" in cell.text
+    assert "○ realtime_p99" in cell.text
+    assert rows["alpha-pulse"][table.header.index("paper claims")].text.startswith("✓ ")
+    listing = doc.front[2].items
+    assert any(i.startswith("✗ least_damping — FAIL, needs <= 0.1") and "vv-roll-rudder-failure 0.3" in i
+               for i in listing)
+
+
+def test_folding_keeps_every_row_that_does_not_pass_and_names_the_folded_ones():
+    from reports import verdicts
+    case = {"label": "roll", "runs": {}}
+
+    def row(cid, verdict, value):
+        cell = {"value": value, "verdict": verdict, "kind": verdict, "css": "", "gating": True, "note": "",
+                "text": verdict}
+        return {"case": case, "claim": {"claim_id": cid, "unit": "s", "op": "<=", "threshold": 1.0,
+                                        "description": f"what {cid} judges"},
+                "cells": {"truth": cell, "jsbsim": dict(cell, verdict="PASS", text="PASS")}}
+    rows = [row("a", "PASS", 0.5), row("b", "FAIL", 2.5), row("c", "PASS", 0.25), row("d", "NOT EVALUATED", 0.0)]
+    table = verdicts.table_for(rows, ["truth", "jsbsim"], "t", "category", fold=True)
+    claims = [r[0].text for r in table.cells()]
+    assert claims == ["b", "d", "folded"]  # the FAIL (on one plant) and the NOT EVALUATED kept, in order
+    assert "2 PASS on every plant (truth | jsbsim): a 0.5 | 0.5 s; c 0.25 | 0.25 s" in table.cells()[-1][-1].text
+    assert len(verdicts.table_for(rows, ["truth", "jsbsim"], "t", "category").rows) == 4  # not folded: all
 
 
 def test_pdf_has_outline_captions_page_numbers_and_sane_length(paper_report):
@@ -93,17 +141,18 @@ def test_pdf_has_outline_captions_page_numbers_and_sane_length(paper_report):
         for item in outline:
             yield from titles(item) if isinstance(item, list) else [item.title]
     outline = list(titles(reader.outline))
-    for title in ("Verdicts", "Paper claims", "General criteria", "Scenarios", "vv-roll-rudder-failure",
-                  "alpha-pulse", "beta-pulse", "Provenance", "Settings", "Derivative set"):
+    for title in ("Scenarios", "vv-roll-rudder-failure", "alpha-pulse", "beta-pulse", "Verdicts of this scenario",
+                  "Appendix A: further figures", "Appendix B: provenance", "Settings", "Derivative set"):
         assert any(title in t for t in outline), (title, outline)
     first = reader.pages[0].extract_text()
-    assert "paper claims:" in first and "general criteria:" in first and "Contents" in first
+    assert "overall verdict:" in first and "paper claims:" in first and "general criteria:" in first
+    assert "Table 1." in first  # the matrix
     pages = [p.extract_text() for p in reader.pages]
     text = "\n".join(pages)
     for n in range(2, 13):  # every one of the paper's Figs. 2-12 reproduced and captioned
         assert re.search(rf"Figure \d+\. Paper Fig\. {n}:", text), f"Fig. {n}"
     assert f"page 2 of {len(pages)}" in pages[1]
-    assert "Table 1." in text and "The paper's claims, measured on each plant." in text
+    assert "Claims of this scenario's runs" in text
 
 
 def _custom_run(truth_runs, root: Path, name: str, target=None) -> Path:
@@ -243,7 +292,10 @@ def test_two_runs_of_one_scenario_are_distinct_with_a_difference_table(compariso
     assert "Comparison of the runs" in text and "Difference table against the baseline" in text
     # both runs' verdicts are listed: the baseline's claims do not disappear
     n_rows = len(re.findall(r"<td class=\"\">alpha_tracks_hq_model</td>", text))
-    assert n_rows >= 3, n_rows  # paper-claims table: one row per run, plus the comparison table
+    assert n_rows >= 2, n_rows  # the damaged run's FAIL in the scenario's table, plus the comparison table
+    va0 = next(c["value"] for c in json.loads((dirs[0] / "metrics.json").read_text())["claims"]
+               if c["claim_id"] == "alpha_tracks_hq_model")
+    assert f"alpha_tracks_hq_model {format(va0, '.4g')}" in text  # the baseline's PASS, folded with its value
     for lab in labels:
         assert f"{lab} · truth" in text
     # the difference table names the setting that differs and the change in a measured value
@@ -347,3 +399,92 @@ def test_the_ablations_general_criteria_do_not_gate():
     cell = rows[0]["cells"]["truth"]
     assert cell["verdict"] == "FAIL" and not cell["gating"] and "limiter_matters" in cell["note"]
     assert verdicts.banner_line("general criteria", rows, ["truth"]).css == "warn"
+
+
+def test_a_comparison_of_laws_has_one_legend_entry_per_run_and_plant_and_one_column_per_run(truth_runs, tmp_path):
+    """Issue 22's runs of one scenario under different laws ("+law=lqr", "+linearization=frozen"): a shared
+    legend naming each run once (colour) and each plant once (line style), a difference table with one column
+    per run."""
+    from reports import comparison
+    from reports.cases import assign_cases
+    labels = ["beta-pulse", "beta-pulse+law=lqr", "beta-pulse+linearization=frozen"]
+    dirs = [_copy_with(truth_runs["beta-pulse"], tmp_path / f"r{i}", lambda info, lab=lab: info.update(label=lab))
+            for i, lab in enumerate(labels)]
+    runs = [load_run(d) for d in dirs]
+    cases = assign_cases(runs)
+    assert [c["label"] for c in cases] == labels
+    series = plots.make_series(runs, by_case=True)
+    specs = figures._specs("beta_pulse", True, runs[0]["info"], series)
+    fig = plots.overlay(series, specs[0][2], "beta")
+    legend = [t.get_text() for t in fig.legends[0].get_texts()]
+    for lab in labels:
+        assert legend.count(lab) == 1, legend
+    assert legend.count("truth") == 1 and not any(" · " in t for t in legend), legend
+    assert not any(ax.get_legend() for ax in fig.axes)  # no legend over the traces
+    sec = comparison.comparison_section(cases, ["truth"])
+    table = next(b for b in sec.blocks if getattr(b, "caption", "").startswith("Difference table"))
+    assert table.header == ["quantity", "plant", "baseline: beta-pulse", "beta-pulse+law=lqr (Δ vs baseline)",
+                            "beta-pulse+linearization=frozen (Δ vs baseline)"]
+    assert all(len(row) == len(table.header) for row in table.rows)
+    assert len({row[0] for row in table.rows}) == len(table.rows)  # one row per quantity: the runs are columns
+
+
+def _figures_of(section):
+    from reports.document import Figure, Section
+    for b in section.blocks:
+        if isinstance(b, Figure):
+            yield b
+        elif isinstance(b, Section):
+            yield from _figures_of(b)
+
+
+def test_the_appendix_holds_the_figures_not_in_the_body(truth_runs):
+    runs = [load_run(truth_runs[n]) for n in ("vv-roll-rudder-failure", "alpha-pulse")]
+    doc = build_document(runs, "TEST")
+    body = next(s for s in doc.sections if s.anchor == "scenarios")
+    appendix = next(s for s in doc.sections if s.anchor == "appendix-figures")
+    shown, more = list(_figures_of(body)), list(_figures_of(appendix))
+    assert shown and more and all(f.key for f in shown) and not any(f.key for f in more)
+    for name, r in zip(("vv-roll-rudder-failure", "alpha-pulse"), runs):
+        every = figures.scenario_figures([r], by_case=False)
+        page = next(s for s in body.subsections() if s.title == name)
+        extra = next(s for s in appendix.subsections() if s.title == name)
+        assert [f.caption for f in _figures_of(page)] + [f.caption for f in _figures_of(extra)] == \
+            [f.caption for f in every if f.key] + [f.caption for f in every if not f.key]
+        assert figures.page_height_in([f for f in every if f.key]) <= figures.PAGE_IN  # one page
+    roll_page = next(s for s in body.subsections() if s.title == "vv-roll-rudder-failure")
+    assert [f.paper_figure for f in _figures_of(roll_page)] == ["Fig. 2", "Fig. 3", "Fig. 4", "Fig. 6"]
+
+
+def test_the_figure_mark_is_the_verdict_judged_on_what_it_draws(truth_runs, tmp_path):
+    """A FAIL on the bank (roll_bank_capture's target is on phi) marks the bank figure red with its measured
+    value, and no figure that does not draw phi; a figure whose verdicts all pass is marked PASS."""
+    from reports import marks
+
+    def fail_capture(m):
+        for c in m["criteria"]:
+            if c["claim_id"] == "roll_bank_capture":
+                c.update(verdict="FAIL", passed=False, value=9.99, gating=True)
+        return m
+    src = _custom_run(truth_runs, tmp_path, "my-roll", target=-72.0)
+    m = json.loads((src / "metrics.json").read_text())
+    (src / "metrics.json").write_text(json.dumps(fail_capture(m)))
+    run = load_run(src)
+    run.update(label="my-roll", case_index=0)
+    figs = figures.scenario_figures([run], by_case=False)
+    on_phi = [f for f in figs if ("history", "phi_deg") in f.signals]
+    assert on_phi and all(f.mark.kind == "FAIL" and f.mark.css == "fail" for f in on_phi)
+    assert any("roll_bank_capture FAIL: 9.99 s (truth)" in item for f in on_phi for item in f.mark.items)
+    assert on_phi[0].key  # a failing figure is on the scenario's page
+    for f in figs:
+        judged = [verdicts_kind for verdicts_kind in
+                  (marks.verdicts.kind_of(run, "criteria", c) for c in run["metrics"]["criteria"]
+                   if (c.get("target") and (c["target"].get("table", "history"), c["target"]["signal"]) in f.signals)
+                   or c.get("figure") in f.categories)]
+        assert (f.mark is None) == (not judged)
+        if judged:
+            assert f.mark.kind == marks.worst(judged), (f.caption, f.mark.kind, judged)
+    rates = next(f for f in figs if ("history", "da_rate_rad_s") in f.signals)
+    assert rates.mark.kind == "PASS" and rates.mark.symbol == "✓"
+    html = render_html(build_document([load_run(src)], "TEST"))
+    assert '<div class="mark fail"><span class="symbol">✗</span>' in html
