@@ -142,8 +142,11 @@ def test_validate_only_no_report_no_pdf(monkeypatch, tmp_path, capsys):
     flown = sorted({line.split("]")[1].split()[0] for line in out.splitlines() if "completed" in line})
     assert flown == ["alpha-pulse", "vv-roll-rudder-failure", "vv-roll-rudder-failure-identified",
                      "vv-roll-rudder-failure-no-limiter", "vv-roll-rudder-failure-unknown"], flown
-    # 10 runs of the paper's law, 8 of the law variants of these two scenarios (harness.cli.validate.LAW_VARIANTS)
-    assert "in 18 run(s)" in out and reported == [{"workers": 2, "pdf": False, "progress": reported[0]["progress"]}]
+    # 10 runs of the paper's law, 6 of the roll's law variants (harness.cli.validate.LAW_VARIANTS: their labels,
+    # vv-roll-rudder-failure+law=lqr etc., match the pattern; alpha-pulse+law=lqr does not match alpha-pulse)
+    assert "in 16 run(s)" in out and reported == [{"workers": 2, "pdf": False, "progress": reported[0]["progress"]}]
+    assert main(["validate", "--out", str(tmp_path / "c"), "--only", "*+law=lqr", "--no-report"]) == 0
+    assert "in 6 run(s)" in capsys.readouterr().out  # the LQ baseline on the paper's three scenarios
     assert main(["validate", "--out", str(tmp_path / "b"), "--only", "beta-pulse", "--no-report"]) == 0
     assert len(reported) == 1 and "report:" not in capsys.readouterr().out
 
@@ -177,7 +180,7 @@ def test_validate_only_matching_nothing_exits_2_in_one_line(only, message, tmp_p
 def test_validate_terminal_on_real_runs_is_two_lines_per_run_at_most(tmp_path, capsys):
     """Issue 25's "done when", on the alpha pulse flown on both plants (--only, --no-report): each run one
     line (two if it did not complete), then the summary table and the overall line."""
-    assert main(["validate", "--out", str(tmp_path), "--only", "alpha-pulse", "--no-report"]) == 0
+    assert main(["validate", "--out", str(tmp_path), "--only", "alpha-pulse,alpha-pulse+law=lqr", "--no-report"]) == 0
     out = capsys.readouterr().out.splitlines()
     runs = [line for line in out if line.startswith("[")]
     # the paper's law and the LQ servo (validate's law variants, issue 22), on both plants
@@ -187,3 +190,4 @@ def test_validate_terminal_on_real_runs_is_two_lines_per_run_at_most(tmp_path, c
     assert len(out) <= 2 * len(runs) + len(summary) and len(summary) == 6, out
     assert summary[-1].startswith("overall: PASS - every gating verdict passes in 4 run(s)"), summary
     assert re.fullmatch(r"  alpha-pulse +PASS(, \d+ findings?)? +PASS(, \d+ findings?)?", summary[3]), summary
+    assert re.fullmatch(r"  alpha-pulse\+law=lqr +no gate, \d+ findings? +no gate, \d+ findings?", summary[4]), summary

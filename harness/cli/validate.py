@@ -116,19 +116,20 @@ def _claim_folders(jobs, out: Path, force: bool) -> None:
 
 
 def select_jobs(jobs: list, only: str | None) -> list:
-    """The jobs whose scenario name matches one of ``only``'s comma-separated shell patterns
-    (fnmatch: alpha-pulse, 'vv-roll*'); all of them without --only. A pattern matching none: UserError."""
+    """The jobs whose run label (the scenario's name, or e.g. alpha-pulse+law=lqr for a law variant) matches
+    one of ``only``'s comma-separated shell patterns (fnmatch: alpha-pulse, 'vv-roll*', '*law=lqr'); all
+    of them without --only. A pattern matching none: UserError."""
     import fnmatch
     if only is None:
         return jobs
     patterns = [p.strip() for p in only.split(",")]
     if not all(patterns):
         raise UserError(f"--only {only!r}: expected comma-separated scenario names or patterns, e.g. 'alpha-pulse,vv-roll*'")
-    names = list(dict.fromkeys(j.scenario.name for j in jobs))
+    names = list(dict.fromkeys(j.scenario.label or j.scenario.name for j in jobs))
     for p in patterns:
         if not fnmatch.filter(names, p):
             raise UserError(f"--only {p!r}: matches none of validate's scenarios ({', '.join(names)})")
-    return [j for j in jobs if any(fnmatch.fnmatchcase(j.scenario.name, p) for p in patterns)]
+    return [j for j in jobs if any(fnmatch.fnmatchcase(j.scenario.label or j.scenario.name, p) for p in patterns)]
 
 
 def cmd_validate(args) -> int:
@@ -253,8 +254,9 @@ def register(sub) -> None:
     p.add_argument("--verbose", action="store_true",
                    help="print every verdict of every run as it finishes (default: one line per run)")
     p.add_argument("--only", default=None, metavar="PATTERN",
-                   help="fly only the scenarios matching PATTERN: names or shell patterns, comma-separated "
-                        "(e.g. 'alpha-pulse,vv-roll*'; the ablation is vv-roll-rudder-failure-no-limiter)")
+                   help="fly only the runs whose label matches PATTERN: names or shell patterns, comma-separated "
+                        "(e.g. 'alpha-pulse,vv-roll*'; the ablation is vv-roll-rudder-failure-no-limiter, the law "
+                        "variants e.g. alpha-pulse+law=lqr, '*+law=*' all of them)")
     p.add_argument("--no-report", action="store_true", help="fly and judge the runs; build no report")
     p.add_argument("--no-pdf", action="store_true", help="build the HTML report only (no PDF)")
     p.set_defaults(func=cmd_validate)
