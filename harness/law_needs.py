@@ -1,13 +1,15 @@
 """What the verdicts need of the law that flew (controller.protocol), and NOT EVALUATED when it
 gives none of it: every law is judged alike, on what it produced.
 
-Two things a law may not produce:
+Two things a law may not produce (and one a campaign may leave out):
   - the frozen-time analysis (controller.protocol frozen_time_gains; run.json "law":
     "frozen_time_analysis"): the verdicts judged on modes.csv (:data:`FROZEN_TIME`) are then NOT
     EVALUATED, saying the law offers none: the run gets the closed-loop simulation criteria only;
   - history columns of the paper's law's internals (references, prefilters, the LP's): a verdict
     of :data:`NEEDS_COLUMN` whose column is empty (all NaN) in the run is NOT EVALUATED, naming the
     column (a measured value the law could not be compared with is not a FAIL).
+  - the disk margins, when a campaign file says ``margins = false`` (run.json "disk_margins": false;
+    harness.campaign.spec): the margin verdicts (:data:`MARGINS`) are NOT EVALUATED, saying so.
 tests/test_laws.py checks both lists against the judging code: emptying modes.csv, or one of
 :data:`LAW_COLUMNS`, changes no verdict outside them.
 """
@@ -31,6 +33,7 @@ FROZEN_TIME = frozenset({"closed_loop_stable", "closed_loop_damped", "closed_loo
                          "disk_gain_margin", "disk_phase_margin", "disk_gain_margin_multiloop", "hq_dutch_roll_level",
                          "hq_dutch_roll_level_after_failure"})
 
+MARGINS = frozenset({"disk_gain_margin", "disk_phase_margin", "disk_gain_margin_multiloop"})  # disk margins'
 NEEDS_COLUMN = {  # verdict -> the law's column it compares with
     "p_tracking_rms_0_3s": "p_ref_rad_s", "p_tracking_rms_before_failure": "p_ref_rad_s",
     "p_tracking_rms_after_failure": "p_ref_rad_s", "beta_tracking": "beta_ref_deg",
@@ -62,6 +65,9 @@ def not_produced(results: list[ClaimResult], history: pd.DataFrame, info: dict) 
         if c.claim_id in FROZEN_TIME and not law.get("frozen_time_analysis", True):
             note = (f"the law ({name}) offers no frozen-time analysis (controller.protocol frozen_time_gains): "
                     f"closed-loop simulation criteria only")
+        elif c.claim_id in MARGINS and info.get("disk_margins") is False:
+            note = ("disk margins not computed: the campaign file says margins = false (frozen-time poles "
+                    "and damping still analysed; docs/campaigns.md)")
         elif c.claim_id in NEEDS_COLUMN and _empty(history, NEEDS_COLUMN[c.claim_id]):
             note = (f"needs {NEEDS_COLUMN[c.claim_id]}, which the law ({name}) does not produce "
                     f"(controller.protocol LawStep)")

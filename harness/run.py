@@ -44,7 +44,7 @@ from aircraft.sensors import SensorModel
 from aircraft.trim import cached_trim, derivative_trim
 from aircraft.truth_plant import TruthModelPlant
 from controller.analysis import closed_loop_modes
-from controller.margins import disk_margins
+from controller.margins import COLUMNS as MARGIN_COLUMNS, disk_margins
 from controller.design_model import discretize
 from controller.linearization import linearize
 from controller.limiter import LimiterError
@@ -67,6 +67,7 @@ TRAJECTORY_COLUMNS = [c.name for c in schema.HISTORY_TRAJECTORY]  # aircraft.nav
 TIMING_COLUMNS = schema.TIMING.names
 MODES_EVERY_STEPS = 10  # frozen-time closed-loop analysis at 10 Hz
 MODES_COLUMNS = schema.MODES.names
+NO_MARGINS = (math.nan,) * len(MARGIN_COLUMNS)  # a modes row's margins when not computed
 
 
 @dataclass(frozen=True)
@@ -126,9 +127,10 @@ def scenario_digest(s: Scenario) -> str:
 
 
 def _modes_row(law, law_name: str, settings: ControllerSettings, plant_derivatives, state,
-               pilot: PilotCommand) -> tuple | None:
+               pilot: PilotCommand, margins: bool = True) -> tuple | None:
     """One modes row (harness.schema.MODES): the law's frozen-time gains at ``state``
-    (controller.protocol; None when it offers none now) around the plant's reduced model."""
+    (controller.protocol; None when it offers none now) around the plant's reduced model.
+    ``margins`` False: the disk margins' columns NaN (not computed: a campaign's margins = false)."""
     gains = laws.checked_gains(law, law_name, state, pilot)
     if gains is None:
         return None
@@ -136,10 +138,10 @@ def _modes_row(law, law_name: str, settings: ControllerSettings, plant_derivativ
     plant_lin = linearize(plant_derivatives, x, state.theta_stab_rad, state.phi_stab_rad)
     plant_model = discretize(plant_lin, settings.actuator_tau_s, settings.dt_s)
     modes = closed_loop_modes(gains.f, gains.f_z, plant_model)
-    margins = disk_margins(gains.f, gains.f_z, plant_model)
+    margin_row = disk_margins(gains.f, gains.f_z, plant_model).row() if margins else NO_MARGINS
     return (state.t_s, modes.spectral_radius, modes.max_real_s_1_s, modes.unstable_modes, modes.min_damping,
             modes.least_damped_freq_rad_s, modes.max_real_aircraft_s_1_s, modes.max_real_non_integrator_s_1_s,
-            modes.max_real_integrator_s_1_s, *modes.dutch_roll.row(), *margins.row())
+            modes.max_real_integrator_s_1_s, *modes.dutch_roll.row(), *margin_row)
 
 
 def _fmt(v) -> str:
@@ -168,9 +170,11 @@ class _Flight:
     settings: ControllerSettings = None
     law_name: str = "rh-lq"
     frozen_time: bool = True  # the law offers frozen_time_gains
+    margins: bool = True  # the modes rows' disk margins computed (a campaign's margins = false: not)
 
 
-def _setup(scenario: Scenario, plant_name: str, modes_every_steps: int, versions_info: dict | None) -> _Flight:
+def _setup(scenario: Scenario, plant_name: str, modes_every_steps: int, versions_info: dict | None,
+           margins: bool = True) -> _Flight:
     trim = cached_trim(scenario.condition, scenario.plant)
     # where the derivatives come from: the flown turn, or the paper's weighted level trim ([plant] trim)
     d_trim = derivative_trim(scenario.condition, scenario.plant)
@@ -203,6 +207,8 @@ def _setup(scenario: Scenario, plant_name: str, modes_every_steps: int, versions
                 "atmosphere_flown": scenario.atmosphere.describe(plant_name, scenario.seed),
                 "label": labels.run_label(scenario), "status": "running"}
     run_info["modes_dt_s"] = modes_every_steps * DT_S
+    if not margins:  # judged NOT EVALUATED, saying why (harness.law_needs)
+        run_info["disk_margins"] = False
     frozen_time = laws.offers_frozen_time(ctl)
     run_info["law"] = {"name": laws.law_name(scenario.controller), "class": f"{type(ctl).__module__}.{type(ctl).__qualname__}",
                        "frozen_time_analysis": frozen_time}
@@ -211,13 +217,14 @@ def _setup(scenario: Scenario, plant_name: str, modes_every_steps: int, versions
     n_steps = int(round(scenario.duration_s / DT_S))
     record = live_record(info, n_steps, modes_every_steps, getattr(ctl, "identified", None) is not None)
     return _Flight(scenario, plant_name, plant, ctl, sensors, state, derivatives_for, tau, beta0, record,
-                   modes_every_steps, settings, laws.law_name(scenario.controller), frozen_time)
+                   modes_every_steps, settings, laws.law_name(scenario.controller), frozen_time, margins)
 
 
 def run_scenario(scenario: Scenario, plant_name: str, out_dir: str | Path, progress=None,
-                 modes_every_steps: int = MODES_EVERY_STEPS, force: bool = False) -> RunResult:
+                 modes_every_steps: int = MODES_EVERY_STEPS, force: bool = False, margins: bool = True) -> RunResult:
     """Fly ``scenario`` on ``plant_name`` ("truth" or "jsbsim"), writing into ``out_dir``.
-    ``modes_every_steps``: frozen-time analysis interval in controller steps (campaigns may thin it).
+    ``modes_every_steps``: frozen-time analysis interval in controller steps (campaigns may thin it);
+    ``margins`` False: no disk margins in the modes rows (a campaign's margins = false; NOT EVALUATED).
 
     ``out_dir`` is claimed first (harness.rundir.claim: refused if it holds files, unless ``force``,
     if it contains a link, or if another run holds its lock; raises rundir.OutputError). SIGINT,
@@ -227,18 +234,18 @@ def run_scenario(scenario: Scenario, plant_name: str, out_dir: str | Path, progr
     out = Path(out_dir)
     lock = rundir.claim(out, force=force)
     try:
-        return _fly(scenario, plant_name, out, progress, modes_every_steps)
+        return _fly(scenario, plant_name, out, progress, modes_every_steps, margins)
     finally:
         lock.close()
 
 
 def fly_record(scenario: Scenario, plant_name: str, modes_every_steps: int = MODES_EVERY_STEPS,
-               versions_info: dict | None = None) -> RunRecord:
+               versions_info: dict | None = None, margins: bool = True) -> RunRecord:
     """Fly ``scenario`` in memory, nothing written: the judged record (campaign rows,
     harness.campaign.task). ``versions_info``: versions() computed once by the caller (else here).
     A signal ends the run as "interrupted" (the record says so; nothing is raised)."""
     started = time.perf_counter()
-    flight = _setup(scenario, plant_name, modes_every_steps, versions_info)
+    flight = _setup(scenario, plant_name, modes_every_steps, versions_info, margins)
     with frozen_heap():
         _, _, status, message = _loop(flight, None, None)
     flight.record.info.update(status=status, message=message)
@@ -247,9 +254,10 @@ def fly_record(scenario: Scenario, plant_name: str, modes_every_steps: int = MOD
     return flight.record
 
 
-def _fly(scenario: Scenario, plant_name: str, out: Path, progress, modes_every_steps: int) -> RunResult:
+def _fly(scenario: Scenario, plant_name: str, out: Path, progress, modes_every_steps: int,
+         margins: bool = True) -> RunResult:
     started = time.perf_counter()
-    flight = _setup(scenario, plant_name, modes_every_steps, None)
+    flight = _setup(scenario, plant_name, modes_every_steps, None, margins)
     record = flight.record
     try:
         rundir.write_atomic(out / "run.json", writers.info_json(record.info))
@@ -355,7 +363,8 @@ def _loop(flight: _Flight, writer, progress):
             if ident is not None:
                 ident.append(ident_log.row(t, step.identification, derivatives_for(damage_state), _fmt))
             if frozen_time and k % modes_every_steps == 0:
-                row = _modes_row(ctl, law_name, settings, derivatives_for(damage_state), measured, pilot)
+                row = _modes_row(ctl, law_name, settings, derivatives_for(damage_state), measured, pilot,
+                                 flight.margins)
                 if row is not None:
                     modes.append(row)
             state = plant.step(step.command, DT_S)

@@ -306,7 +306,9 @@ FILES = (
                  "commit, seed, `plant_config` (the `[plant]` table as flown: control power, trim mode, weight, CG, "
                  "inertia and aero scales, actuators), `derivative_trim`, `sensors` (each channel's effective chain, "
                  "`active`), `atmosphere` (`active`, `turbulence`, `severity`, `gusts`) and `atmosphere_flown` (what "
-                 "this plant actually flew), `scenario_sha256`, `dt_s`, `plant_dt_s`, `modes_dt_s`, `label`, "
+                 "this plant actually flew), `scenario_sha256`, `dt_s`, `plant_dt_s`, `modes_dt_s`, `disk_margins` "
+                 "(present, `false`, only when a campaign's `margins = false` left the disk margins out: their "
+                 "modes.csv columns empty, their verdicts NOT EVALUATED), `label`, "
                  "`wall_s`, `law` (the law that flew: `name`, its `class`, and `frozen_time_analysis`, whether it offers "
                  "the frozen-time analysis modes.csv holds; for a law other than the paper's, `hq_models`: `law` or "
                  "`harness`, whose command models the HQ columns hold; docs/laws.md); not deterministic (wall time, versions, commit)"),

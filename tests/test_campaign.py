@@ -313,6 +313,10 @@ BAD = [
      '"condition.mach" = {dist = "uniform", low = 0.6, high = 0.8}\n[search]\nobjective = "least_damping"\n'
      'budget_runs = 50\n', "one plant"),
     ("modes_every_s", "modes_every_s = 0.015\n", "multiple of the 0.01 s step"),
+    ("margins", "margins = 1\n", "expected true or false"),
+    ("margins", 'margins = false\n[dispersions]\n[dispersions.parameters]\n'
+     '"condition.mach" = {dist = "uniform", low = 0.6, high = 0.8}\n[search]\nobjective = "least_disk_margin"\n'
+     'budget_runs = 50\n', "is a disk margin"),
     ("colour", 'colour = "red"\n', "unknown key"),
     ("base", None, "no such built-in scenario"),
     ("", "name = \n", "not valid TOML"),

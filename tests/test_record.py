@@ -163,8 +163,11 @@ def test_judging_a_live_run_and_its_folder_is_one_path(name, tmp_path):
     for results in (live.claims + live.criteria, folder.claims + folder.criteria):
         assert _without_timing(results) == _without_timing(written["claims"] + written["criteria"])
     assert _without_timing(list(result.claims) + list(result.criteria)) == _without_timing(live.claims + live.criteria)
-    assert json.dumps(live.summary, sort_keys=True) == json.dumps(folder.summary, sort_keys=True) == \
-        json.dumps(written["summary"], sort_keys=True)
+    assert json.dumps(folder.summary, sort_keys=True) == json.dumps(written["summary"], sort_keys=True)
+    # the live run is another flight: its real-time margin's verdict (in the counts) depends on the load
+    def untimed(summary):
+        return json.dumps({k: v for k, v in summary.items() if k != "verdicts"}, sort_keys=True)
+    assert untimed(live.summary) == untimed(folder.summary)
     assert live.status == result.status == "completed"
     assert any(math.isfinite(c.value) for c in live.claims + live.criteria)
 

@@ -80,6 +80,7 @@ class Case:
     modes_every_steps: int
     history_path: str = ""  # where to write the history (Parquet) if kept
     scenario_file: str = ""  # the base scenario's file (absolute; "" for a built-in): a python: law beside it
+    margins: bool = True  # the disk margins computed in the modes rows (the campaign file's margins)
 
 
 @dataclass
@@ -101,6 +102,7 @@ class Campaign:
     claim_set: str | None = None
     design_point: dict = field(default_factory=dict)
     min_pass_rate: float | None = None  # [pytest] min_pass_rate: share of rows that must PASS (pytest plugin)
+    margins: bool = True  # margins = false: the frozen-time disk margins not computed (NOT EVALUATED)
 
     @property
     def param_paths(self) -> list[str]:
@@ -125,12 +127,12 @@ class Campaign:
             raw["seed"] = int(seed)
         try:
             digest = case_digest(scen.from_dict(raw, f"{self.source} [{describe(params)}]"), plant,
-                                 self.modes_every_steps)
+                                 self.modes_every_steps, self.margins)
         except scen.ScenarioError:
             key = json.dumps(["not a valid scenario", raw, plant, self.modes_every_steps], sort_keys=True, default=str)
             digest = hashlib.sha256(key.encode()).hexdigest()
         return Case(row_id, kind, plant, raw, dict(params), digest, self.modes_every_steps,
-                    scenario_file=self.base_file)
+                    scenario_file=self.base_file, margins=self.margins)
 
     @property
     def base_file(self) -> str:
@@ -188,18 +190,21 @@ class Campaign:
                 "base_scenario": self.base_raw, "plants": list(self.plants), "set": self.fixed, "grid": self.grid,
                 "dispersions": [d.__dict__ for d in self.dispersions], "samples": self.samples, "seed": self.seed,
                 "search": self.search.__dict__ if self.search else None, "modes_every_s": self.modes_every_s,
-                "claims": self.claim_set, "design_point": self.design_point, "parameters": self.param_paths}
+                "claims": self.claim_set, "design_point": self.design_point, "parameters": self.param_paths,
+                # only when off, so the spec hash (resume) of every campaign written before the key is unchanged
+                **({} if self.margins else {"margins": False})}
 
 
 def describe(params: dict) -> str:
     return ", ".join(f"{k}={v:.6g}" if isinstance(v, float) else f"{k}={v}" for k, v in params.items())
 
 
-def case_digest(s: scen.Scenario, plant: str, modes_every_steps: int) -> str:
-    """The row's identity: the scenario as flown (harness.run.scenario_digest), the plant and the
-    analysis interval. Resume skips a case whose digest is already in the table."""
+def case_digest(s: scen.Scenario, plant: str, modes_every_steps: int, margins: bool = True) -> str:
+    """The row's identity: the scenario as flown (harness.run.scenario_digest), the plant, the
+    analysis interval and whether the margins are computed (only when not: the digests of rows
+    written before the option are unchanged). Resume skips a case whose digest is in the table."""
     from harness.run import scenario_digest
-    key = json.dumps([scenario_digest(s), plant, modes_every_steps])
+    key = json.dumps([scenario_digest(s), plant, modes_every_steps] + ([] if margins else ["no disk margins"]))
     return hashlib.sha256(key.encode()).hexdigest()
 
 

@@ -7,6 +7,8 @@ A campaign TOML looks like::
     base = "vv-roll-rudder-failure"        # built-in scenario, or a scenario file (relative to this file)
     plants = ["truth", "jsbsim"]           # optional: default the base scenario's plants; each case on each
     modes_every_s = 0.1                    # optional: frozen-time analysis interval (s), default as `fly`: 0.1
+    margins = true                         # optional: false skips the disk margins in that analysis (their
+                                           # verdicts NOT EVALUATED, saying so): ~1/3 of a run's CPU
     [set]                                  # optional: fixed changes to the base scenario
     duration_s = 5.0
     [grid]                                 # optional: full factorial over the axes
@@ -73,6 +75,7 @@ from harness.campaign.cases import Campaign, apply_overrides, describe
 from harness.campaign.tables import (MAX_CASES, CampaignError, axis_len, axis_values, check_keys, dispersion_table,
                                      expect, fail, flatten, grid_axis, integer, number, path_ok, pytest_table,
                                      search_table, spread)
+from harness.law_needs import MARGINS as MARGIN_CRITERIA
 
 BUILTIN_DIR = Path(__file__).parent / "builtin"
 # Limits (refused above them, with the number, before anything is allocated or validated); MAX_CASES is
@@ -99,8 +102,8 @@ def from_dict(data: dict, src: str, text: str = "") -> Campaign:
     validated alone, and the first EAGER_CASES cases (all of a small campaign) as they will be
     flown. Raises CampaignError."""
     expect(isinstance(data, dict), src, "", "expected a TOML table")
-    check_keys(data, {"name", "description", "base", "plants", "modes_every_s", "set", "grid", "dispersions",
-                       "search", "pytest"}, src, "")
+    check_keys(data, {"name", "description", "base", "plants", "modes_every_s", "margins", "set", "grid",
+                      "dispersions", "search", "pytest"}, src, "")
     try:
         scen.check_name(data.get("name"), src)
     except scen.ScenarioError as exc:
@@ -121,6 +124,8 @@ def from_dict(data: dict, src: str, text: str = "") -> Campaign:
     modes_every_s = number(data.get("modes_every_s", 0.1), src, "modes_every_s")
     expect(0.01 <= modes_every_s <= 60.0 and abs(modes_every_s / 0.01 - round(modes_every_s / 0.01)) < 1e-9, src,
             "modes_every_s", f"expected a multiple of the 0.01 s step in [0.01, 60] s, got {modes_every_s}")
+    margins = data.get("margins", True)
+    expect(isinstance(margins, bool), src, "margins", f"expected true or false, got {margins!r}")
     desc = data.get("description", "")
     expect(isinstance(desc, str), src, "description", "expected a string")
 
@@ -185,6 +190,8 @@ def from_dict(data: dict, src: str, text: str = "") -> Campaign:
     search = None
     if "search" in data:
         search = search_table(data["search"], src, base_fixed, len(dispersions))
+        expect(margins or search.objective.removeprefix("general:") not in MARGIN_CRITERIA, src, "margins",
+               f"false, but the search's objective {search.objective_name!r} is a disk margin")
         expect(bool(dispersions), src, "search", "a search needs [dispersions.parameters] (its box)")
         expect(not grid, src, "search", "a search runs over the dispersion box only, not with [grid]")
         expect(len(plants) == 1, src, "plants", "a search flies one plant: give plants = [\"truth\"] or [\"jsbsim\"]")
@@ -192,7 +199,7 @@ def from_dict(data: dict, src: str, text: str = "") -> Campaign:
                  plants=tuple(plants), fixed=fixed, grid=grid, dispersions=dispersions, samples=samples, seed=seed,
                  search=search, modes_every_s=modes_every_s, text=text, claim_set=base_fixed.claims,
                  design_point={"altitude_ft": base.condition.altitude_ft, "mach": base.condition.mach},
-                 min_pass_rate=min_pass_rate)
+                 min_pass_rate=min_pass_rate, margins=margins)
     checked_laws = set()
     for case in itertools.islice(c.iter_cases(), EAGER_CASES):  # every combination of a small campaign
         try:

@@ -87,8 +87,9 @@ def _key_metrics(record) -> dict:
         # least over the run and the three loops broken one at a time (controller.margins)
         for key, cols in (("least_disk_margin_db", ("disk_gm_de_db", "disk_gm_da_db", "disk_gm_dr_db")),
                           ("least_disk_phase_margin_deg", ("disk_pm_de_deg", "disk_pm_da_deg", "disk_pm_dr_deg"))):
-            if set(cols) <= set(m.columns):
-                out[key] = float(np.nanmin(m[list(cols)].values.astype(float)))
+            vals = m[list(cols)].values.astype(float) if set(cols) <= set(m.columns) else np.array([math.nan])
+            if np.isfinite(vals).any():  # all NaN: not computed (margins = false)
+                out[key] = float(np.nanmin(vals))
     summary = record.summary
     if "peak_rate_rad_s" in summary:
         out["peak_rate_rad_s"] = float(max(summary["peak_rate_rad_s"].values()))
@@ -121,7 +122,8 @@ def fly_case(case: Case) -> dict:
         where = f"{case.scenario_file} (campaign row {case.row_id})" if case.scenario_file else \
             f"campaign row {case.row_id}"  # a python: law is found beside the base scenario's file
         s = scen.from_dict(case.scenario_raw, where)
-        record = fly_record(s, case.plant, modes_every_steps=case.modes_every_steps, versions_info=_versions())
+        record = fly_record(s, case.plant, modes_every_steps=case.modes_every_steps, versions_info=_versions(),
+                            margins=case.margins)
         status, message = record.status, record.message
         if status == "interrupted":  # as a run folder's run, which raises after writing: no verdicts kept
             message = "interrupted"
