@@ -184,7 +184,7 @@ def test_validate_terminal_on_real_runs_is_two_lines_per_run_at_most(tmp_path, c
     out = capsys.readouterr().out.splitlines()
     runs = [line for line in out if line.startswith("[")]
     # the paper's law and the LQ servo (validate's law variants, issue 22), on both plants
-    assert len(runs) == 4 and all(" completed  PASS " in line for line in runs), out
+    assert len(runs) == 4 and all(" completed    PASS " in line for line in runs), out
     assert sum(" alpha-pulse " in line for line in runs) == sum(" alpha-pulse+law=lqr " in line for line in runs) == 2
     summary = out[out.index(next(line for line in out if line.startswith("summary"))):]
     assert len(out) <= 2 * len(runs) + len(summary) and len(summary) == 6, out

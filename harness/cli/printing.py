@@ -1,5 +1,7 @@
 """What the commands print about a run: its verdicts, one line each (what happened beneath every
-verdict that did not pass), and the gating FAILs.
+verdict that did not pass), and the gating FAILs; validate's one line per run (run_line), its
+scenario x plant summary (summary_cell, summary_table), the overall line of fly and validate
+(overall_line), and the report phase's stage lines (report_progress).
 
 Words (and colours on a terminal; NO_COLOR=1 turns them off): PASS; FAIL, a gating verdict that failed;
 FIND, a finding: a FAIL that does not gate (a "beyond the paper" run, a demonstration, or a paper claim
@@ -11,6 +13,7 @@ from __future__ import annotations
 
 import os
 import sys
+import time
 
 from harness import metrics
 
@@ -104,7 +107,7 @@ def run_line(result, verdicts, name_width: int = 0) -> list[str]:
     """What `validate` prints as a run finishes: one line (scenario, plant, status, verdict counts and
     the gating FAILs' ids); a second, the run's message, when it did not complete."""
     label = getattr(result, "label", "") or result.scenario
-    lines = [f"{label:{name_width}s}  {result.plant:6s}  {result.status:9s}  {counts_text(verdicts)}"]
+    lines = [f"{label:{name_width}s}  {result.plant:6s}  {result.status:11s}  {counts_text(verdicts)}"]
     if result.status != "completed":
         lines.append(f"    {result.message}  ({result.out_dir})")
     return lines
@@ -156,3 +159,12 @@ def overall_line(gating: list, runs: int, lost: list, interrupted: bool, where: 
         return f"overall: {_paint('FAIL', sys.stdout)} - {'; '.join(why)} {where}" + (f" {note}" if note else "")
     extra = f"; {findings} findings (FIND: not gating)" if findings else ""
     return f"overall: {_paint('PASS', sys.stdout)} - every gating verdict passes in {runs} run(s) {where}{extra}"
+
+
+def report_progress(t0: float):
+    """The report phase of validate and report: a line on stderr as each stage starts, with the time since ``t0``
+    (time.monotonic, s)."""
+
+    def say(line: str) -> None:
+        print(f"report [{time.monotonic() - t0:4.0f} s]: {line} ...", file=sys.stderr, flush=True)
+    return say

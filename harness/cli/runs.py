@@ -76,8 +76,12 @@ def cmd_report(args) -> int:
         print(f"error: refused {reason}", file=sys.stderr)
     if not good:
         raise UserError("report: no usable run folder given")
+    import time
+
+    from harness.cli.printing import report_progress
+    t0 = time.monotonic()
     try:
-        html, pdf = build_report_into(good, Path(args.out))
+        html, pdf = build_report_into(good, Path(args.out), progress=report_progress(t0))
     except ReportInputError as exc:
         raise UserError(str(exc)) from None
     print(f"report: {html}\n        {pdf or 'no PDF (see above)'}" + (f"  (from {len(good)} of {len(args.run_dirs)} folders)" if refused else ""))

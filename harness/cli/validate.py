@@ -10,7 +10,8 @@ from pathlib import Path
 from harness import metrics
 from harness import scenario as scen
 from harness.cli.args import UserError
-from harness.cli.printing import overall_line, print_claims, run_line, summary_cell, summary_table, word
+from harness.cli.printing import (overall_line, print_claims, report_progress, run_line, summary_cell,
+                                  summary_table, word)
 from harness.cli.runs import build_report_into
 
 PAPER_SCENARIOS = ("vv-roll-rudder-failure", "alpha-pulse", "beta-pulse")
@@ -154,15 +155,6 @@ def verdicts_of(r) -> list:
     return [dataclasses.replace(c, gating=False) for c in verdicts] + ([claim] if claim else [])
 
 
-def _report_progress(t0: float):
-    """validate's report phase: a line on stderr as each stage starts, with the time since ``t0``
-    (time.monotonic, s)."""
-
-    def say(line: str) -> None:
-        print(f"report [{time.monotonic() - t0:4.0f} s]: {line} ...", file=sys.stderr, flush=True)
-    return say
-
-
 def _validate(args, out: Path, jobs) -> int:
     from harness.criteria import gating_failures
     from harness.execute import run_jobs
@@ -196,7 +188,7 @@ def _validate(args, out: Path, jobs) -> int:
     if reportable and not args.no_report:
         t0 = time.monotonic()
         html, pdf = build_report_into(reportable, out / "report", workers=args.workers, pdf=not args.no_pdf,
-                                      progress=_report_progress(t0))
+                                      progress=report_progress(t0))
         print(f"report: {html}\n        {pdf or ('no PDF (--no-pdf)' if args.no_pdf else 'no PDF (see above)')}"
               f"  ({time.monotonic() - t0:.0f} s)")
     errors = [r for r in results if r.status == "error"]
