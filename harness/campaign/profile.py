@@ -83,9 +83,9 @@ def _patched(obj, name: str, value):
         setattr(obj, name, old)
 
 
-def profile_run(scenario, plant: str, modes_every_steps: int = 10) -> tuple[dict, float, object]:
+def profile_run(scenario, plant: str, modes_every_steps: int = 10, margins: bool = True) -> tuple[dict, float, object]:
     """({part: CPU s}, total CPU s, the record) of one run of ``scenario`` flown as a campaign row
-    (harness.run.fly_record), each part timed as above."""
+    (harness.run.fly_record; ``margins`` False: a campaign's margins = false), each part timed as above."""
     from aircraft import extraction
     from harness import judging, laws, reuse, run, writers
     timed = _Timed()
@@ -110,7 +110,8 @@ def profile_run(scenario, plant: str, modes_every_steps: int = 10) -> tuple[dict
         stack.enter_context(_patched(run, "versions", timed.wrap("git/JSON", run.versions)))
         stack.enter_context(_patched(writers, "info_json", timed.wrap("git/JSON", writers.info_json)))
         t0 = time.thread_time()
-        record = run.fly_record(scenario, plant, modes_every_steps=modes_every_steps, versions_info=None)
+        record = run.fly_record(scenario, plant, modes_every_steps=modes_every_steps, versions_info=None,
+                                margins=margins)
         total = time.thread_time() - t0
     return dict(timed.cpu), total, record
 
@@ -167,14 +168,14 @@ PART_ORDER = ("plant step", "plant: JSBSim fdm.run", "plant: actuator model", "p
 
 
 def table(plant: str, scenario=None, modes_every_steps: int = 10,
-          repeats: int = 3) -> tuple[list[tuple[str, float]], float, float]:
+          repeats: int = 3, margins: bool = True) -> tuple[list[tuple[str, float]], float, float]:
     """([(part, CPU s)], total CPU s of the campaign run, CPU s of the same run written as a folder)
     for a warm run (one flown before, untimed, so the worker's caches and compiled kernels are in):
     the run of least total CPU of ``repeats``."""
     from harness import scenario as scen
     s = scenario or scen.resolve("vv-roll-rudder-failure")
-    profile_run(s, plant, modes_every_steps)  # warm: caches, kernels, the limiter
-    parts, total, record = min((profile_run(s, plant, modes_every_steps) for _ in range(repeats)),
+    profile_run(s, plant, modes_every_steps, margins)  # warm: caches, kernels, the limiter
+    parts, total, record = min((profile_run(s, plant, modes_every_steps, margins) for _ in range(repeats)),
                                key=lambda r: r[1])  # the least disturbed of ``repeats`` runs
     parts.setdefault("plant: JSBSim fdm.run", 0.0)
     parts["plant: rest"] = parts.get("plant step", 0.0) - parts["plant: JSBSim fdm.run"] - \
@@ -195,8 +196,10 @@ def print_table(plants=("truth", "jsbsim"), scenario=None) -> dict:
     s = scenario or scen.resolve("vv-roll-rudder-failure")
     totals, refs = {}, [jsbsim_reference_cpu()]
     tables = {}
+    no_margins = {}
     for plant in plants:  # the reference measured between the runs too: the least disturbed of all
         tables[plant] = table(plant, s)
+        no_margins[plant] = table(plant, s, margins=False)[1]
         refs.append(jsbsim_reference_cpu())
     ref = min(refs)
     print(f"JSBSim's stock f16 with its FCS, straight and level at 10,000 ft / M 0.7, {REFERENCE_STEPS} steps at "
@@ -215,5 +218,8 @@ def print_table(plants=("truth", "jsbsim"), scenario=None) -> dict:
         modes = dict(rows).get("frozen-time modes", 0.0)
         print(f"  {'total less the modes':28s} {total - modes:8.4f}   = {(total - modes) / ref:.1f} x (what the "
               "frozen-time analysis costs on top: controller.analysis, controller.margins)")
+        off = no_margins[plant]
+        print(f"  {'total with margins = false':28s} {off:8.4f}   = {off / ref:.1f} x (a campaign's margins = false: the "
+              "disk margins not computed, their verdicts NOT EVALUATED)")
         print(f"  (the same run written as a run folder, CSV + JSON fsynced: +{folder:.4f} s CPU)")
     return totals
