@@ -18,6 +18,7 @@ from reports.document import Figure, Section
 from reports.plots import escape, png_b64
 
 STATUS_MARK = {"untrimmable": "U", "diverged": "D", "error": "E", "interrupted": "I"}
+VERDICT_TEXT = {1.0: "PASS", 0.5: "FIND", 0.0: "FAIL"}  # a verdict map's cells: PASS, a non-gating FAIL, a gating one
 MIN_DAMPING_THRESHOLD = 0.1  # harness.metrics.MIN_DAMPING; read from the rows' criteria when present
 
 
@@ -77,8 +78,9 @@ def _draw_map(ax, camp: dict, values: dict, kind: str, vmin=None, vmax=None, uns
     if kind == "damping":
         im = ax.imshow(z, origin="lower", aspect="auto", cmap="RdYlGn", vmin=vmin, vmax=vmax, extent=extent)
     else:
-        im = ax.imshow(z, origin="lower", aspect="auto", cmap=ListedColormap(["#e8a0a0", "#a8d8a8"]), vmin=0,
-                       vmax=1, extent=extent)
+        # 0: a gating FAIL (red), 0.5: a non-gating FAIL, a finding (amber), 1: PASS (green)
+        im = ax.imshow(z, origin="lower", aspect="auto", cmap=ListedColormap(["#e8a0a0", "#f3d98b", "#a8d8a8"]),
+                       vmin=-0.25, vmax=1.25, extent=extent)
     for (x, y), (v, status) in values.items():
         i, j = xs.index(x), ys.index(y)
         mark = f"\n{STATUS_MARK[status]}" if status in STATUS_MARK else ""
@@ -89,7 +91,7 @@ def _draw_map(ax, camp: dict, values: dict, kind: str, vmin=None, vmax=None, uns
         elif kind == "damping":
             ax.text(i, j, f"{cell_text(float(v), threshold, '>=')}{mark}", ha="center", va="center", fontsize=fs)
         else:
-            ax.text(i, j, ("PASS" if v == 1 else "FAIL") + mark, ha="center", va="center", fontsize=fs)
+            ax.text(i, j, VERDICT_TEXT[v] + mark, ha="center", va="center", fontsize=fs)
     if unstable:
         from matplotlib.patches import Rectangle
         for n, (x, y) in enumerate(sorted(unstable)):
@@ -139,9 +141,16 @@ def _cell_values(camp: dict, plant: str, column: str | None = None, claim: str |
             v = r[column]
         else:
             c = crit[(crit.row_id == r.row_id) & (crit.claim_id == claim)]
-            v = None if c.empty or c.verdict.iloc[0] not in ("PASS", "FAIL") else float(c.verdict.iloc[0] == "PASS")
+            v = None if c.empty or c.verdict.iloc[0] not in ("PASS", "FAIL") else _verdict_value(c.iloc[0])
         out[key] = (None if v is None or (isinstance(v, float) and math.isnan(v)) else v, r.status)
     return out
+
+
+def _verdict_value(c) -> float:
+    """A criterion's verdict on a verdict map: 1 PASS, 0.5 a FAIL that does not gate (a finding), 0 a gating FAIL."""
+    if c.verdict == "PASS":
+        return 1.0
+    return 0.0 if c.gating is None or bool(c.gating) else 0.5
 
 
 def envelope_section(camp: dict, crit: pd.DataFrame) -> Section | None:
@@ -184,7 +193,8 @@ def envelope_section(camp: dict, crit: pd.DataFrame) -> Section | None:
         claims = sorted(set(crit[crit.plant == plant].claim_id))
         if claims:
             fig = _verdict_figure(camp, plant, claims, crit)
-            sec.add(Figure(png_b64(fig), f"Pass / fail of every criterion over the grid, {plant} (n/e: not evaluated)."))
+            sec.add(Figure(png_b64(fig), f"Pass / fail of every criterion over the grid, {plant}: FAIL (red) a gating criterion failed, "
+                                         "FIND (amber) a non-gating one (a finding), n/e not evaluated."))
     return sec
 
 

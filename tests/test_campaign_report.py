@@ -145,3 +145,11 @@ def test_rerun_prints_a_fly_line_that_works_as_printed_and_describes_the_row(mc,
     assert s.description.startswith("Row 2 of campaign 'mc': the scenario 'alpha-pulse' with ")
     assert f"condition.mach = {params['condition.mach']:.6g}" in s.description and "on truth" in s.description
     assert "Paper Figs. 7-9" not in s.description  # the base's description is not the row's
+
+
+def test_verdict_maps_tell_a_finding_from_a_gating_fail():
+    import pandas as pd
+
+    from reports.campaign_maps import VERDICT_TEXT, _verdict_value
+    cells = pd.DataFrame({"verdict": ["PASS", "FAIL", "FAIL", "FAIL"], "gating": [True, True, False, None]})
+    assert [VERDICT_TEXT[_verdict_value(c)] for _, c in cells.iterrows()] == ["PASS", "FAIL", "FIND", "FAIL"]
