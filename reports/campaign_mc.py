@@ -12,6 +12,7 @@ import numpy as np
 import pandas as pd
 from matplotlib.figure import Figure as MplFigure
 from matplotlib.lines import Line2D
+from matplotlib.ticker import FuncFormatter
 
 from reports.campaign_text import wilson_interval
 from reports.document import FAIL, INFO, PASS, WARN, Cell, Figure, Section, Table
@@ -102,6 +103,8 @@ def sensitivity_figure(d: pd.DataFrame, claims: list[str], paths: list[str]) -> 
             ax.tick_params(labelsize=6)
             if j == 0:
                 ax.set_ylabel(escape(f"{claim}\n({g.unit.iloc[0]})"), fontsize=6.5)
+            if path.endswith("altitude_ft"):  # 15,000 ft, as everywhere in the report
+                ax.xaxis.set_major_formatter(FuncFormatter(lambda v, _pos: f"{v:,.0f}"))
             if i == nr - 1:
                 ax.set_xlabel(escape(path), fontsize=7)
     handles = [Line2D([], [], marker="o", ls="none", color=c, label=lab)
