@@ -24,12 +24,8 @@ followed (harness.rundir); signals end a run as "interrupted" (harness.interrupt
 
 from __future__ import annotations
 
-import hashlib
 import json
 import math
-import os
-import platform
-import subprocess
 import time
 import traceback
 from dataclasses import asdict, dataclass
@@ -54,6 +50,7 @@ from controller.settings import ControllerSettings
 from harness import criteria, ident_log, interrupt, judging, labels, laws, reuse, rundir, schema, writers
 from harness.laws import controller_settings  # noqa: F401  (harness.run.controller_settings, as before)
 from harness.record import RunRecord, live_record
+from harness.run_identity import scenario_digest, versions  # harness.run.versions, as before
 from harness.scenario import Scenario
 from harness.threads import frozen_heap
 
@@ -84,46 +81,6 @@ class RunResult:
     wall_s: float
     criteria: tuple = ()
     label: str = ""
-
-
-def versions() -> dict:
-    import cvxpy
-    import jsbsim
-    from importlib.metadata import PackageNotFoundError, version
-    try:
-        vv = version("vvroll")
-    except PackageNotFoundError:
-        vv = "unknown"
-    return {"vvroll": vv, "jsbsim": getattr(jsbsim, "__version__", "unknown"), "cvxpy": cvxpy.__version__,
-            "numpy": np.__version__, "git_commit": git_commit(),
-            "machine": f"{platform.machine()}, {platform.system()}, {os.cpu_count()} cores, "
-                       f"python {platform.python_version()}"}
-
-
-def git_commit() -> str:
-    """HEAD of the checkout vvroll runs from, "+dirty" when tracked files differ from it."""
-    here = Path(__file__).parent
-    try:
-        out = subprocess.run(["git", "rev-parse", "HEAD"], cwd=here, capture_output=True, text=True, timeout=5)
-        if out.returncode != 0:
-            return "unknown"
-        dirty = subprocess.run(["git", "diff", "--quiet", "HEAD", "--"], cwd=here, capture_output=True, timeout=5)
-        return out.stdout.strip() + ("+dirty" if dirty.returncode == 1 else "")
-    except (OSError, subprocess.SubprocessError):
-        return "unknown"
-
-
-def scenario_digest(s: Scenario) -> str:
-    """SHA-256 of the scenario as flown (its canonical JSON, command-line overrides included; not
-    where the file lives, so the same maneuver has the same digest in any checkout)."""
-    content = {k: v for k, v in asdict(s).items() if k != "source"}
-    # the law's keys only when not the paper's law as it was before laws were selectable (issue 22): a
-    # run of it keeps its identity (campaign --resume, fly's sibling check)
-    ctl = content["controller"]
-    for key, default in (("law", "rh-lq"), ("linearization", "pointwise"), ("params", ())):
-        if ctl.get(key) == default or (key == "params" and not ctl.get(key)):
-            ctl.pop(key, None)
-    return hashlib.sha256(json.dumps(content, sort_keys=True, default=str).encode()).hexdigest()
 
 
 def _modes_row(law, law_name: str, settings: ControllerSettings, plant_derivatives, state,

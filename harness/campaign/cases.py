@@ -200,10 +200,10 @@ def describe(params: dict) -> str:
 
 
 def case_digest(s: scen.Scenario, plant: str, modes_every_steps: int, margins: bool = True) -> str:
-    """The row's identity: the scenario as flown (harness.run.scenario_digest), the plant, the
+    """The row's identity: the scenario as flown (harness.run_identity.scenario_digest), the plant, the
     analysis interval and whether the margins are computed (only when not: the digests of rows
     written before the option are unchanged). Resume skips a case whose digest is in the table."""
-    from harness.run import scenario_digest
+    from harness.run_identity import scenario_digest
     key = json.dumps([scenario_digest(s), plant, modes_every_steps] + ([] if margins else ["no disk margins"]))
     return hashlib.sha256(key.encode()).hexdigest()
 
