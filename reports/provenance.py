@@ -48,9 +48,9 @@ def provenance_section(runs: list[dict], cases: list[dict], plants: list[str]) -
     sec.add(Section("Settings", [
         "Every setting the runs' run.json records (scenario: condition, commands, failures, controller, plant, "
         "sensors, atmosphere, criteria; the controller's resolved settings; other streams' tables), flattened.",
-        Table(["setting", "value"], common, "Settings common to all runs in this report."),
+        Table(["setting", "value"], common, "Settings common to all runs in this report.", widths=[38, 62]),
         Table(["setting", "value", "runs"], differ or [["—", "no setting differs between the runs", "—"]],
-              "Settings that differ between the runs.")]))
+              "Settings that differ between the runs.", widths=[30, 30, 40])]))
     trim_cols = []  # distinct trims: (header, info)
     for r in runs:
         if r["info"].get("trim") and not any(r["info"]["trim"] == i["trim"] and r["plant"] == p
