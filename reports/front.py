@@ -101,9 +101,9 @@ def _cell(items: list, plants: list[str]) -> Cell:
     here = [p for p in plants if any(p == q for q, _, _ in items)]
     parts = []
     for (cid, k), by_plant in sorted(bad.items(), key=lambda kv: -marks.SEVERITY.get(kv[0][1], 2)):
-        parts.append(f"{marks.SYMBOL[k]} {cid}" + ("" if k == verdicts.NOT_EVALUATED else
+        parts.append(f"{marks.SYMBOL[k]}\u00a0{cid}" + ("" if k == verdicts.NOT_EVALUATED else
                                                    f" {_values(by_plant, here)}"))
-    return Cell(f"{marks.SYMBOL[kind]} {npass}/{len(items)}" + ("\n" + "; ".join(parts) if parts else ""),
+    return Cell(f"{marks.SYMBOL[kind]}\u00a0{npass}/{len(items)}" + ("\n" + "; ".join(parts) if parts else ""),
                 marks.CSS[kind])
 
 

@@ -102,13 +102,13 @@ def test_the_first_page_matrix_lists_every_runs_verdicts_with_the_failing_value(
     for label, row in rows.items():
         run = next(r for r in runs if r["label"] == label)
         n = len(run["metrics"]["claims"]) + len(run["metrics"].get("criteria") or [])
-        counted = sum(int(c.text.split()[1].split("/")[1]) for c in row[1:] if c.text != "—")
+        counted = sum(int(c.text.split("\n")[0].split("/")[1]) for c in row[1:] if c.text != "—")
         assert counted == n, (label, counted, n)
     other = table.header.index("other")  # the synthetic criteria have no category
     cell = rows["vv-roll-rudder-failure"][other]
-    assert cell.css == "fail" and cell.text.startswith("✗ 1/3") and "✗ least_damping 0.3" in cell.text
-    assert "○ realtime_p99" in cell.text
-    assert rows["alpha-pulse"][table.header.index("paper claims")].text.startswith("✓ ")
+    assert cell.css == "fail" and cell.text.startswith("✗\u00a01/3") and "✗\u00a0least_damping 0.3" in cell.text
+    assert "○\u00a0realtime_p99" in cell.text
+    assert rows["alpha-pulse"][table.header.index("paper claims")].text.startswith("✓\u00a0")
     listing = doc.front[2].items
     assert any(i.startswith("✗ least_damping — FAIL, needs <= 0.1") and "vv-roll-rudder-failure 0.3" in i
                for i in listing)
