@@ -26,8 +26,8 @@ GROUPS = (("run & departure", ("run", "departure")), ("stability & margins", ("s
                                                                           "coupling")),
           ("surfaces", ("surfaces",)), ("other", ()))
 PAPER_GROUP = "paper claims"
-WIDTH = {"run": 10, PAPER_GROUP: 15, "run & departure": 6, "stability & margins": 17, "handling qualities": 11,
-         "tracking": 18, "surfaces": 10, "other": 13}  # relative column widths of the matrix
+WIDTH = {"run": 10, PAPER_GROUP: 14, "run & departure": 5.5, "stability & margins": 19, "handling qualities": 10,
+         "tracking": 20, "surfaces": 9, "other": 12}  # relative column widths of the matrix
 
 
 def group_of(key: str, c: dict) -> str:
@@ -71,8 +71,8 @@ def matrix(cases: list[dict], plants: list[str]) -> Table:
     plant_note = " | ".join(plants)
     total = sum(WIDTH[h] for h in ["run"] + shown)
     return Table(["run"] + shown, [[row[i] for i in keep] for row in rows],
-                 f"Every run's verdicts by group, both plants in each cell: the worst mark, how many pass, and each "
-                 f"verdict that did not pass with its measured value ({plant_note}).",
+                 f"Every run's verdicts by group ({plant_note} in each cell): the worst mark, how many pass, each "
+                 "verdict that did not pass with its measured value.",
                  "✓ PASS · ✗ FAIL (gates) · ▲ finding (a FAIL that does not gate) · ○ NOT EVALUATED · "
                  "i info (machine-dependent, not gating). Each case's verdicts in full: its page in Scenarios.",
                  css="matrix", widths=[round(100 * WIDTH[h] / total, 1) for h in ["run"] + shown])
