@@ -42,7 +42,7 @@ Both plants now fly the right signs, in the same frame:
 * JSBSim: the steady wind is set exactly to zero and psi_w to 0 after ``run_ic``
   (:func:`aircraft.jsbsim_fdm.zero_steady_wind`, checked); the variant's aerodynamics read
   ``vvroll/[pqr]-aero-rad_sec``, JSBSim's rates with the east (pitch-gust, xi_q) component of its
-  rate turbulence reflected (:func:`aircraft.f16_variant._aero_rate_functions`), computed by the FCS
+  rate turbulence reflected (:func:`aircraft.f16_fcs.aero_rate_functions`), computed by the FCS
   after FGWinds in the same step; in still air they are JSBSim's own aero rates.
 * Truth model: the same discrete filters (MIL-STD-1797A form as JSBSim codes it, Yeager 1998 eqs.
   (30)-(35) with eq. (34)'s sign turned), the same sigma, L, tau and the same NED resolution

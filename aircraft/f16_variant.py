@@ -50,7 +50,6 @@ from __future__ import annotations
 
 import copy
 import hashlib
-import math
 import os
 import tempfile
 import xml.etree.ElementTree as ET
@@ -60,15 +59,11 @@ import jsbsim
 
 from aircraft import config as plant_config
 from aircraft import damage
+from aircraft.f16_fcs import AERO_RATE_PROPERTY, flight_control, prop, property_ref, value
 
 MODEL_NAME = "f16vv"
 STOCK_MODEL = "f16"
 
-# Published static LEF law, Stevens & Lewis: 1.38 alpha_deg - 9.05 qbar/ps + 1.45 [deg].
-LEF_ALPHA_GAIN = 1.38  # deg/deg == rad/rad
-LEF_QBAR_PS_GAIN_DEG = -9.05
-LEF_BIAS_DEG = 1.45
-LEF_MAX_DEG = 25.0
 ELEVATOR_TABLES = 3  # CDDh, CLDh and the pitching-moment table of the stock f16.xml
 
 
@@ -77,120 +72,6 @@ def stock_model_path() -> Path:
     return Path(jsbsim.get_default_root_dir()) / "aircraft" / STOCK_MODEL / f"{STOCK_MODEL}.xml"
 
 
-def _prop(name: str, value: float) -> ET.Element:
-    el = ET.Element("property", {"value": repr(float(value))})
-    el.text = name
-    return el
-
-
-def _value(v: float) -> ET.Element:
-    el = ET.Element("value")
-    el.text = repr(float(v))
-    return el
-
-
-def _property_ref(name: str) -> ET.Element:
-    el = ET.Element("property")
-    el.text = name
-    return el
-
-
-def _fcs_function(name: str, body: ET.Element) -> ET.Element:
-    comp = ET.Element("fcs_function", {"name": name})
-    fn = ET.SubElement(comp, "function")
-    fn.append(body)
-    return comp
-
-
-def _lef_function() -> ET.Element:
-    d2r = math.pi / 180.0
-    total = ET.Element("sum")
-    prod = ET.SubElement(total, "product")
-    prod.append(_value(LEF_ALPHA_GAIN))
-    prod.append(_property_ref("aero/alpha-rad"))
-    prod2 = ET.SubElement(total, "product")
-    prod2.append(_value(LEF_QBAR_PS_GAIN_DEG * d2r))
-    quot = ET.SubElement(prod2, "quotient")
-    quot.append(_property_ref("aero/qbar-psf"))
-    quot.append(_property_ref("atmosphere/P-psf"))
-    total.append(_value(LEF_BIAS_DEG * d2r))
-    lo = ET.Element("max")
-    lo.append(total)
-    lo.append(_value(0.0))
-    hi = ET.Element("min")
-    hi.append(lo)
-    hi.append(_value(LEF_MAX_DEG * d2r))
-    return _fcs_function("fcs/lef-pos-rad", hi)
-
-
-def _flight_control() -> ET.Element:
-    fc = ET.Element("flight_control", {"name": "vvroll direct surfaces"})
-    # fcs/elevator-pos-rad, fcs/rudder-pos-rad and fcs/speedbrake-pos-rad are
-    # JSBSim built-ins (FGFCS); the other two must be declared here.
-    for name in ("fcs/aileron-pos-rad", "fcs/flaperon-mix-rad"):
-        fc.append(_prop(name, 0.0))
-    for name in damage.INTACT.properties():
-        fc.append(_prop(name, 1.0))
-
-    ch = ET.SubElement(fc, "channel", {"name": "Throttle"})
-    gain = ET.SubElement(ch, "pure_gain", {"name": "fcs/throttle1"})
-    ET.SubElement(gain, "input").text = "fcs/throttle-cmd-norm"
-    ET.SubElement(gain, "gain").text = "2"
-    ET.SubElement(gain, "output").text = "fcs/throttle-pos-norm"
-
-    ch = ET.SubElement(fc, "channel", {"name": "Leading Edge Flap"})
-    ch.append(_lef_function())
-
-    ch = ET.SubElement(fc, "channel", {"name": "Damage"})
-    for prop_name, expr in damage.scale_expressions().items():
-        ch.append(_fcs_function(prop_name, expr))
-    ch.append(_fcs_function(damage.EFFECTIVE_ELEVATOR_PROPERTY, damage.effective_elevator_expression()))
-
-    ch = ET.SubElement(fc, "channel", {"name": "Turbulence pitch-gust sign"})
-    for name, expr in _aero_rate_functions():
-        ch.append(_fcs_function(name, expr))
-    return fc
-
-
-def _node(tag: str, *children) -> ET.Element:
-    el = ET.Element(tag)
-    for c in children:
-        el.append(_property_ref(c) if isinstance(c, str) else _value(c) if isinstance(c, float) else c)
-    return el
-
-
-def _aero_rate_functions() -> list[tuple[str, ET.Element]]:
-    """The air-relative body rates the aerodynamics read, with FGWinds' pitch gust turned the right way.
-
-    FGWinds (psi_w = 0, which the JSBSim plant sets) gives the rate turbulence in the local frame,
-    P, Q, R = (xi_p, xi_q, xi_r) about north, east, down, with xi_q = +(pi/4b) delta xi_w (Yeager
-    1998 eq. (34)); the right pitch gust is -dw_g/dx (aircraft.atmosphere), so its east component is
-    reflected: t' = t - 2 (e_E . t) e_E, with e_E = the body components of east (column 2 of the
-    NED -> body matrix) and t = atmosphere/[pqr]-turb-rad_sec (body). Air-relative rates
-    ``vvroll/[pqr]-aero-rad_sec`` = velocities/[pqr]-rad_sec - t' (JSBSim's own
-    velocities/[pqr]-aero-rad_sec is body rate - t). Evaluated by the FCS, after FGWinds and before
-    the aerodynamics in the same step; in still air t = 0 and the values are JSBSim's own.
-    """
-    phi, theta, psi = "attitude/phi-rad", "attitude/theta-rad", "attitude/psi-rad"
-    e_x = _node("product", _node("cos", theta), _node("sin", psi))
-    e_y = _node("sum", _node("product", _node("sin", phi), _node("sin", theta), _node("sin", psi)),
-                _node("product", _node("cos", phi), _node("cos", psi)))
-    e_z = _node("difference", _node("product", _node("cos", phi), _node("sin", theta), _node("sin", psi)),
-                _node("product", _node("sin", phi), _node("cos", psi)))
-    east = [f"{TURB_PROPERTY_PREFIX}east-{a}" for a in "xyz"]
-    out = [(east[0], e_x), (east[1], e_y), (east[2], e_z)]
-    turb = [f"atmosphere/{a}-turb-rad_sec" for a in "pqr"]
-    k = _node("sum", *(_node("product", e, t) for e, t in zip(east, turb)))  # xi_q: east component of t
-    out.append((TURB_PROPERTY_PREFIX + "q-east-rad_sec", k))
-    for a, e, t in zip("pqr", east, turb):
-        out.append((AERO_RATE_PROPERTY.format(a), _node(
-            "sum", f"velocities/{a}-rad_sec", _node("product", -1.0, t),
-            _node("product", 2.0, TURB_PROPERTY_PREFIX + "q-east-rad_sec", e))))
-    return out
-
-
-TURB_PROPERTY_PREFIX = "vvroll/turb/"
-AERO_RATE_PROPERTY = "vvroll/{}-aero-rad_sec"  # p, q, r: what the aerodynamics read (see _aero_rate_functions)
 JSBSIM_AERO_RATE_PROPERTY = "velocities/{}-aero-rad_sec"
 AERO_RATE_READS = 11  # functions of the stock f16.xml that read velocities/[pqr]-aero-rad_sec
 ZERO_PROPERTY = "vvroll/zero"  # a constant 0, to read a table at alpha = 0 or delta_e = 0
@@ -208,11 +89,11 @@ def _base_tree() -> ET.ElementTree:
     # flight_control must come before aerodynamics in the file.
     aero = root.find("aerodynamics")
     idx = list(root).index(aero)
-    root.insert(idx, _flight_control())
+    root.insert(idx, flight_control())
 
     functions = _aero_functions(root)
     for fn_name, scale_prop in damage.AERO_FUNCTION_SCALES.items():
-        _product(functions, fn_name).append(_property_ref(scale_prop))
+        _product(functions, fn_name).append(property_ref(scale_prop))
     lookups = [v for v in aero.iter("independentVar") if (v.text or "").strip() == damage.ELEVATOR_POSITION_PROPERTY]
     if len(lookups) != ELEVATOR_TABLES:
         raise RuntimeError(f"stock F-16 model reads {damage.ELEVATOR_POSITION_PROPERTY} in {len(lookups)} aero "
@@ -272,7 +153,7 @@ def _split_pitch_table(functions: dict, k_alpha: float, k_de: float) -> None:
         if weight == 0.0:
             continue
         term = ET.SubElement(total, "product")
-        term.append(_value(weight))
+        term.append(value(weight))
         term.append(copy.deepcopy(reading))
     idx = list(product).index(table)
     product.remove(table)
@@ -319,18 +200,18 @@ def _apply_config(tree: ET.ElementTree, cfg: plant_config.AircraftConfig) -> Non
     functions = _aero_functions(root)
     if cfg.control_power == "corrected":
         for fn_name, factor in plant_config.CONTROL_POWER_TABLES.items():
-            _product(functions, fn_name).append(_value(factor))
+            _product(functions, fn_name).append(value(factor))
     for group, k in cfg.aero_scale:
         if k == 1.0 or group in plant_config.PITCH_TABLE_GROUPS:
             continue
         for fn_name in plant_config.AERO_GROUPS[group]:
-            _product(functions, fn_name).append(_value(k))
+            _product(functions, fn_name).append(value(k))
     k_alpha, k_de = cfg.scale("Cma"), cfg.scale("Cmde")
     if k_alpha != 1.0:
-        _product(functions, plant_config.PITCH_MACH_FUNCTION).append(_value(k_alpha))
+        _product(functions, plant_config.PITCH_MACH_FUNCTION).append(value(k_alpha))
     if k_alpha != 1.0 or k_de != 1.0:
         fc = root.find("flight_control")
-        fc.insert(0, _prop(ZERO_PROPERTY, 0.0))
+        fc.insert(0, prop(ZERO_PROPERTY, 0.0))
         _split_pitch_table(functions, k_alpha, k_de)
     if cfg.gross_weight_lb is not None or cfg.cg_x_shift_in != 0.0:
         _mass_balance(root, cfg)
