@@ -40,6 +40,11 @@ def _workers(text: str) -> int:
         n = 0
     if n < 1:
         raise argparse.ArgumentTypeError(f"expected a whole number of processes >= 1, got {text!r}")
+    from harness.campaign.engine import EngineError, check_local_workers
+    try:
+        check_local_workers(n)  # a campaign item's local cluster has as many
+    except EngineError as exc:
+        raise argparse.ArgumentTypeError(str(exc).removeprefix("--workers: ")) from None
     return n
 
 

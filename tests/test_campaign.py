@@ -351,6 +351,32 @@ def test_bad_flags_exit_2(tmp_path, capsys):
     assert len(capsys.readouterr().err.strip().splitlines()) == 10
 
 
+def test_more_local_workers_than_the_machine_holds_are_refused_before_anything_starts(tmp_path, capsys, monkeypatch):
+    """`--workers 100000` started 100,000 worker processes (a hang, then the machine out of memory): the local
+    cluster is bounded (4 per core, at least 8; --scheduler for more), checked before the folder is claimed,
+    on the command line, in run_campaign (the pytest plugin's campaigns) and in --vvroll-workers."""
+    from harness.campaign import engine
+    from harness.campaign.runner import CampaignFolderError
+    monkeypatch.setattr(os, "cpu_count", lambda: 2)
+    assert engine.max_local_workers() == 8
+    engine.check_local_workers(8)
+    engine.check_local_workers(None)
+    p, out = _write(tmp_path, FOUR), tmp_path / "o"
+    for n in ("9", "100000"):
+        assert main(["campaign", str(p), "--out", str(out), "--workers", n]) == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and err[0].startswith("error: --workers: ") and "at most 8" in err[0] and \
+            "--scheduler" in err[0], err
+    monkeypatch.setattr(os, "cpu_count", lambda: 16)
+    assert engine.max_local_workers() == 64
+    with pytest.raises(CampaignFolderError, match="100,000 local worker processes on 16 cores; at most 64"):
+        run_campaign(cspec.load(p), out, workers=100_000, progress=False)
+    for bad in (0, -1, True, 2.0):
+        with pytest.raises(CampaignFolderError, match="expected a positive number of worker processes"):
+            run_campaign(cspec.load(p), out, workers=bad, progress=False)
+    assert not out.exists()  # refused before the folder was claimed
+
+
 def test_paths_reach_every_scenario_field():
     base = cspec.scen.to_raw(cspec.scen.resolve("vv-roll-rudder-failure"))
     raw = ccases.apply_overrides(base, {"failures[0].fraction": 0.25, "controller.weights.q_p_s2": 7.0,

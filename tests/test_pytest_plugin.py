@@ -152,6 +152,7 @@ def test_bad_options_are_usage_errors(pytester):
     for args, expect in [(["--vvroll-plant", "moon"], "argument --vvroll-plant: invalid choice: 'moon'"),
                          (["--vvroll-workers", "0"], "expected a whole number of processes >= 1, got '0'"),
                          (["--vvroll-workers", "two"], "expected a whole number of processes >= 1, got 'two'"),
+                         (["--vvroll-workers", "100000"], "100,000 local worker processes on"),
                          (["--vvroll-out", "afile"], f"--vvroll-out {pytester.path / 'afile'}: is a file, not a folder"),
                          (["--vvroll-report", "afile"], f"--vvroll-report {pytester.path / 'afile'}: is a file")]:
         result = pytester.runpytest(*args)

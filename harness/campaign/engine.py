@@ -32,6 +32,27 @@ class EngineError(RuntimeError):
     """The cluster cannot be reached or has no workers (a user-facing, one-line reason)."""
 
 
+LOCAL_WORKERS_PER_CORE = 4  # a local cluster's processes per core at most (each ~0.3 GB; more only slow each run)
+
+
+def max_local_workers() -> int:
+    """The most worker processes a local cluster starts: LOCAL_WORKERS_PER_CORE per core, at least 8."""
+    return max(8, LOCAL_WORKERS_PER_CORE * (os.cpu_count() or 1))
+
+
+def check_local_workers(workers: int | None, flag: str = "--workers") -> None:
+    """EngineError unless ``workers`` is None (one per core) or a whole number in 1..max_local_workers():
+    `--workers 100000` would start that many processes, and the machine, not the campaign, runs out."""
+    if workers is None:
+        return
+    if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
+        raise EngineError(f"{flag}: expected a positive number of worker processes, got {workers!r}")
+    if workers > max_local_workers():
+        raise EngineError(f"{flag}: {workers:,} local worker processes on {os.cpu_count() or 1} cores; at most "
+                          f"{max_local_workers()} ({LOCAL_WORKERS_PER_CORE} per core, at least 8: more only slow "
+                          "each run, at ~0.3 GB of memory each); for more, start a Dask cluster and give --scheduler")
+
+
 def _pin_plugin():
     from distributed.diagnostics.plugin import WorkerPlugin
 

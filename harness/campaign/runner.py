@@ -152,7 +152,13 @@ def run_campaign(c: Campaign, out: Path, workers: int | None = None, scheduler: 
     for a folder that cannot be used (module docstring) or an engine that does not start,
     rundir.OutputError for a folder that cannot be written, KeyboardInterrupt (after saving every
     finished row)."""
+    from harness.campaign.engine import EngineError, check_local_workers
     out = Path(out)
+    if scheduler is None:
+        try:
+            check_local_workers(workers)  # before the folder is claimed: nothing is written
+        except EngineError as exc:
+            raise CampaignFolderError(str(exc)) from None
     lock = rundir.lock_folder(out, SUBFOLDERS)
     try:
         return _run_locked(c, out, workers, scheduler, resume, keep_histories, progress)

@@ -57,8 +57,11 @@ def _campaign(args) -> int:
         raise UserError("--force: only with `campaign rerun` (a campaign folder is continued with --resume)")
     if len(target) != 1:
         raise UserError(f"vvroll campaign: expected one campaign file or built-in, got {' '.join(target)}")
-    if args.workers is not None and args.workers < 1:
-        raise UserError(f"--workers: expected a positive number of worker processes, got {args.workers}")
+    from harness.campaign.engine import EngineError, check_local_workers
+    try:
+        check_local_workers(args.workers)  # before anything is read or started
+    except EngineError as exc:
+        raise UserError(str(exc)) from None
     if args.workers is not None and args.scheduler is not None:
         raise UserError("--workers sizes the local cluster; with --scheduler the cluster's workers are used")
     c = _resolve(target[0])
