@@ -191,6 +191,8 @@ def with_overrides(s: scen.Scenario, **overrides) -> scen.Scenario:
                                 f"{{surface, fraction, t_s}}, got {_type_name(spec)} {spec!r:.60}")
     if "label" in overrides and not overrides["label"].strip():
         raise scen.ScenarioError("label: expected a non-empty label (vvroll fly --label refuses an empty one too)")
+    if "label" in overrides and scen.label_problem(overrides["label"]):
+        raise scen.ScenarioError(f"label: {scen.label_problem(overrides['label'])} (as vvroll fly --label)")
     if "bank_deg" in overrides and "load_factor_g" in overrides:
         raise scen.ScenarioError("bank_deg and load_factor_g: give one of them (the turn is trimmed at a bank angle "
                                  "or at a load factor; vvroll fly refuses --bank-deg with --load-factor too)")

@@ -633,6 +633,19 @@ def test_the_api_refuses_what_the_cli_refuses(capsys):
     with pytest.raises(scen.ScenarioError, match="label: expected a non-empty label"):
         api.with_overrides(base, label="  ")
     assert main(["fly", "alpha-pulse", "--label", "  "]) == 2
+    capsys.readouterr()
+    # a label is printed on terminals and in reports: no control character (an escape sequence recoloured the
+    # terminal), at most 200 characters typed, as a name; the same in a scenario file's label
+    for label, expect in (("a\x1b[31mred", r"contains the control character '\\x1b'"), ("a\nb", "control character"),
+                          ("x" * 201, "201 characters; at most 200")):
+        with pytest.raises(scen.ScenarioError, match=expect):
+            api.with_overrides(base, label=label)
+        assert main(["fly", "alpha-pulse", "--label", label]) == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and err[0].startswith("error: --label: "), err
+    with pytest.raises(scen.ScenarioError, match=r"label: contains the control character '\\x07'"):
+        scen.from_dict({**scen.to_raw(base), "label": "bell\x07"}, "f.toml")
+    assert api.with_overrides(base, label="x" * 200).label == "x" * 200
     with pytest.raises(api.ArgumentError, match="path: expected a folder path"):
         api.load_run(3)
 

@@ -38,6 +38,8 @@ def _apply_flags(s: scen.Scenario, args) -> scen.Scenario:
     label = getattr(args, "label", None)
     if label is not None and not label.strip():
         raise UserError("--label: expected a non-empty label")
+    if label is not None and scen.label_problem(label):
+        raise UserError(f"--label: {scen.label_problem(label)}")
     parts = _override_parts(args)
     s = _apply_overrides(s, args)
     if label or parts:

@@ -119,7 +119,7 @@ from harness.scenario.limits import (CHANNELS, CLAIM_SETS, GROUPS, MAX_ALPHA_DEG
                                      MAX_ROLL_RATE_RAD_S, MAX_TABLE_POINTS, MAX_WEIGHT, MIN_DURATION_S,
                                      MIN_INCREMENT_WEIGHT, PLANTS, ScenarioError, one_line, show)
 from harness.scenario.loader import (BUILTIN_DIR, builtin_names, check_name, failure_knowledge_setting, from_dict,
-                                     load, read_toml, resolve, to_raw, tomllib)
+                                     label_problem, load, read_toml, resolve, to_raw, tomllib)
 from harness.scenario.model import ControllerChoice, Failure, Scenario
 from harness.scenario.tables import GUST_KEYS, SENSOR_KEYS
 
@@ -127,5 +127,5 @@ __all__ = ["BUILTIN_DIR", "CHANNELS", "CLAIM_SETS", "ControllerChoice", "ELEMENT
            "GROUPS", "GUST_KEYS", "MAX_ALPHA_DEG", "MAX_BETA_DEG", "MAX_DURATION_S", "MAX_ELEMENTS_PER_CHANNEL",
            "MAX_FAILURES", "MAX_FILE_BYTES", "MAX_GUSTS", "MAX_NAME_CHARS", "MAX_ROLL_RATE_RAD_S", "MAX_TABLE_POINTS",
            "MAX_WEIGHT", "MIN_DURATION_S", "MIN_INCREMENT_WEIGHT", "PLANTS", "SENSOR_KEYS", "Scenario",
-           "ScenarioError", "builtin_names", "check_name", "failure_knowledge_setting", "from_dict", "load", "one_line", "read_toml", "resolve",
+           "ScenarioError", "builtin_names", "check_name", "failure_knowledge_setting", "from_dict", "label_problem", "load", "one_line", "read_toml", "resolve",
            "show", "to_raw", "tomllib"]

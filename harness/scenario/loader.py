@@ -141,6 +141,7 @@ def from_dict(data: dict, src: str = "<scenario>") -> Scenario:
     plant_cfg = _plant_config(data.get("plant", {}), src)
     label = data.get("label", "")
     _expect(isinstance(label, str), src, "label", "expected a string")
+    _expect(label_problem(label, typed=False) is None, src, "label", str(label_problem(label, typed=False)))
     try:
         criteria = parse_choice(data.get("criteria", {}))
         commands.check_roll_legs(channels["roll_rate_rad_s"], duration, criteria, src)
@@ -177,6 +178,17 @@ def _law_choice(ctl_raw: dict, src: str) -> tuple[str, str, tuple]:
             f"the built-in law {law!r} takes no params (its settings are the [controller] keys); params go to a "
             f"python: law")
     return law, linearization, tuple(sorted(params.items()))
+
+
+def label_problem(label: str, typed: bool = True) -> str | None:
+    """What is wrong with a label, or None: no control character (labels are printed on terminals, in
+    reports and in JUnit XML) and, for one a person typed (--label, fly(label=): typed), at most
+    MAX_NAME_CHARS characters, as a name. A file's ``label`` is checked for control characters only: the
+    loader also reads the labels vvroll made (the name plus the overrides, which can be longer)."""
+    if typed and len(label) > MAX_NAME_CHARS:
+        return f"{len(label):,} characters; at most {MAX_NAME_CHARS}"
+    bad = next((c for c in label if unicodedata.category(c) in ("Cc", "Cs")), None)
+    return None if bad is None else f"contains the control character {bad!r}"
 
 
 def check_name(name, src: str) -> None:
