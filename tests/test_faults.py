@@ -540,6 +540,36 @@ def test_a_signal_during_start_up_is_interrupted_never_a_traceback():
     assert 130 in codes  # some signals landed inside vvroll's start-up and were handled
 
 
+def test_console_main_runs_nothing_outside_its_handlers(monkeypatch):
+    """`vvroll`'s entry point: a signal at any point of it is status 130. Its `import gc` ran before the try,
+    so a Ctrl-C there was a KeyboardInterrupt traceback (status -2; 1 in 20 random SIGINTs of `vvroll list`
+    under load, the start-up test's flake): an import in it, main() and gc.freeze() interrupted."""
+    import builtins
+    import gc
+
+    from harness import cli
+    real_import = builtins.__import__
+
+    def interrupted_import(name, *args, **kwargs):
+        if name == "gc":  # where the Ctrl-C landed: the import console_main made before its try
+            raise KeyboardInterrupt
+        return real_import(name, *args, **kwargs)
+
+    monkeypatch.setattr(cli, "main", lambda argv=None: 0)
+    builtins.__import__ = interrupted_import
+    try:
+        rc = cli.console_main()
+    except KeyboardInterrupt:
+        rc = "KeyboardInterrupt raised"
+    finally:
+        builtins.__import__ = real_import
+    assert rc == 0
+    monkeypatch.setattr(gc, "freeze", lambda: (_ for _ in ()).throw(KeyboardInterrupt))
+    assert cli.console_main() == 130
+    monkeypatch.setattr(cli, "main", lambda argv=None: (_ for _ in ()).throw(KeyboardInterrupt))
+    assert cli.console_main() == 130
+
+
 def test_main_installs_the_handlers_inside_its_try(monkeypatch, capsys):
     from harness import cli
 

@@ -11,6 +11,7 @@ with one line on stderr and no traceback. ``--strict`` claim failures exit 1.
 
 from __future__ import annotations
 
+import gc
 import os
 import sys
 
@@ -97,11 +98,15 @@ def console_main() -> int:
     process is ending: its last full garbage collection (over WeasyPrint's, pypdf's, CVXPY's objects
     and the runs' tables) freed nothing the operating system does not, and was ~0.65 s of the end of
     `validate`. Every file is closed by then (stdout and stderr are flushed by the interpreter); an
-    in-process caller of main() keeps its collector."""
-    import gc
+    in-process caller of main() keeps its collector. Nothing runs outside the handlers: a Ctrl-C at any
+    point is status 130, never a traceback (an `import gc` before the try was one: 6 of 120 random
+    SIGINTs during `vvroll list` ended in a KeyboardInterrupt traceback naming this file, status -2)."""
     try:
         rc = main()
     except KeyboardInterrupt:  # a signal after main's own handling (while it prints its last line)
         rc = 130
-    gc.freeze()
+    try:
+        gc.freeze()
+    except KeyboardInterrupt:
+        rc = 130
     return rc
