@@ -43,6 +43,7 @@ from controller.analysis import closed_loop_modes
 from controller.margins import COLUMNS as MARGIN_COLUMNS, disk_margins
 from controller.design_model import discretize
 from controller.linearization import linearize
+from controller.law import RecedingHorizonController
 from controller.limiter import LimiterError
 from controller.prefilters import HandlingQualitiesModels
 from controller.protocol import PilotCommand
@@ -254,7 +255,7 @@ def _loop(flight: _Flight, writer, progress):
     degrees = math.degrees
     tau0, tau1, tau2 = (float(v) for v in tau)
     settings, law_name, frozen_time = flight.settings, flight.law_name, flight.frozen_time
-    rh_lq = type(ctl).__name__ == "RecedingHorizonController"  # its steps need no checking (fast path)
+    rh_lq = type(ctl) is RecedingHorizonController  # the paper's law: its steps need no checking (fast path)
     nan3 = (math.nan, math.nan, math.nan)
     # a law that gives no reference is judged on the paper's command models of the pilot input, run
     # here as the paper's law runs them (controller.prefilters.HandlingQualitiesModels, docs/laws.md)

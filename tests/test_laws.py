@@ -343,6 +343,10 @@ class Law:
         if self.mode == "gains" and measured.t_s >= 0.3 - 1e-9:
             return np.zeros((3, 7)), np.zeros((3, 3))
         return None
+
+
+class RecedingHorizonController(Law):  # a user's class may take the paper's class's name
+    pass
 """
 
 
@@ -366,6 +370,15 @@ def test_a_misbehaving_law_ends_the_run_as_error(tmp_path, monkeypatch, mode, ex
     info = json.loads((tmp_path / "run" / "run.json").read_text())
     assert info["status"] == "error" and "traceback" in info
     assert json.loads((tmp_path / "run" / "metrics.json").read_text())["status"] == "error"
+
+
+def test_a_users_law_named_as_the_papers_is_still_checked(tmp_path, monkeypatch):
+    (tmp_path / "test_laws_misbehaving.py").write_text(MISBEHAVING)
+    monkeypatch.chdir(tmp_path)
+    s = _with(dataclasses.replace(scenario.resolve("alpha-pulse"), duration_s=1.0),
+              law="python:test_laws_misbehaving:RecedingHorizonController", params={"mode": "nan"})
+    result = run_scenario(s, "truth", tmp_path / "run")
+    assert result.status == "error" and "returned a non-finite command" in result.message, result.message
 
 
 # ---- what the verdicts need of a law: the lists in harness.law_needs are the judging code's
