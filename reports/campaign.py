@@ -218,6 +218,9 @@ def definition_section(camp: dict) -> Section:
         rows.append(["search", f"minimise {s['objective_name']} ({s['objective']}) margin, budget {s['budget_runs']} "
                                f"runs, popsize {s['popsize']}, refinement share {s['refine_fraction']:g}, seed {s['seed']}"])
     rows.append(["modes analysis interval", f"{spec.get('modes_every_s', 0.1):g} s"])
+    if spec.get("margins", True) is False:  # the campaign file's margins = false (harness.campaign.spec)
+        rows.append(["disk margins", "not computed (the campaign file says margins = false): their verdicts are "
+                                     "NOT EVALUATED in every row"])
     for k in ("vvroll", "git_commit", "jsbsim", "cvxpy", "numpy", "machine"):
         rows.append([k, str(info.get("versions", {}).get(k, "unknown"))])
     rows += [["engine", str(info.get("scheduler", ""))], ["started / finished",

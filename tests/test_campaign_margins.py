@@ -53,3 +53,11 @@ def test_a_campaign_row_without_margins():
     assert row["status"] == "completed"
     crit = {x["claim_id"]: x for x in row["criteria"]}
     assert crit["disk_gain_margin"]["verdict"] == NOT_EVALUATED and np.isnan(row["least_disk_margin_db"])
+
+
+def test_the_campaign_report_says_the_margins_were_not_computed():
+    from reports.campaign import definition_section
+    spec_ = {"base": "vv-roll-rudder-failure", "plants": ["truth"], "set": {}, "modes_every_s": 0.1}
+    def rows(extra):
+        return [r[0] for r in definition_section({"spec": {**spec_, **extra}, "info": {}}).blocks[0].rows]
+    assert "disk margins" in rows({"margins": False}) and "disk margins" not in rows({})
