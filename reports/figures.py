@@ -278,7 +278,6 @@ KEY_FIGURES = {"roll": ("Fig. 2", "Fig. 4", "Fig. 3", "Fig. 6"), "alpha_pulse": 
                "beta_pulse": ("Fig. 10", "Fig. 11", "Fig. 12")}  # the body's page; the rest to the appendix
 KEY_COUNT = 4  # figures on a scenario's page at most (two rows of two at their printed size)
 PAGE_IN = 8.9  # height on an A4 page for the key figures (inches, below the scenario's heading and text)
-ROW_EXTRA_IN = 0.8  # a row's mark and caption lines
 DPI = 150  # the scenario figures' pixels per inch: 548 px across, at their printed width (3.65 in)
 
 
@@ -289,9 +288,17 @@ def _figure(fig, caption: str, signals, paper_figure: str = "", categories: tupl
     return out
 
 
+def _text_in(f) -> float:
+    """The printed height of a half figure's mark box and caption (6.5 pt, ~70 characters a line)."""
+    lines = -(-len(f.caption) // 70)
+    if f.mark is not None:
+        lines += -(-len(f.mark.headline) // 70) + sum(-(-len(i) // 66) for i in f.mark.items)
+    return 0.15 + 0.105 * lines
+
+
 def page_height_in(figs: list) -> float:
     """The height the figures take laid out two to a row, in order (marks and captions included)."""
-    return sum(max(f.height_in for f in figs[i:i + 2]) + ROW_EXTRA_IN for i in range(0, len(figs), 2))
+    return sum(max(f.height_in + _text_in(f) for f in figs[i:i + 2]) for i in range(0, len(figs), 2))
 
 
 def choose_key(figs: list) -> None:
