@@ -26,7 +26,7 @@ GROUPS = (("run & departure", ("run", "departure")), ("stability & margins", ("s
                                                                           "coupling")),
           ("surfaces", ("surfaces",)), ("other", ()))
 PAPER_GROUP = "paper claims"
-WIDTH = {"run": 10, PAPER_GROUP: 14, "run & departure": 5.5, "stability & margins": 19, "handling qualities": 10,
+WIDTH = {"run": 10, PAPER_GROUP: 14, "run & departure": 6.5, "stability & margins": 18, "handling qualities": 10,
          "tracking": 20, "surfaces": 9, "other": 12}  # relative column widths of the matrix
 
 
