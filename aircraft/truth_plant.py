@@ -176,6 +176,26 @@ class TruthModelPlant:
                                             f"{math.degrees(beta):.1f} deg outside the model's validity (30 deg)")
         return self.state_reference() if reference else self.state()
 
+    def _plant_state(self, p, q, r, alpha, beta, theta, phi, surfaces_rad, rates_rad_s, nz_g, tr) -> PlantState:
+        """The PlantState of :meth:`state` and :meth:`state_reference`: rates rad/s and angles rad in
+        stability axes, surfaces (elevator, aileron, rudder) rad and rad/s, nz g, ``tr`` the
+        navigation's trajectory (aircraft.navigation)."""
+        trim = self.trim
+        de, da, dr = surfaces_rad
+        rde, rda, rdr = rates_rad_s
+        return PlantState(
+            t_s=self.t_s, p_stab_rad_s=p, q_stab_rad_s=q, r_stab_rad_s=r,
+            alpha_stab_rad=alpha, beta_rad=beta, theta_stab_rad=theta, phi_stab_rad=phi,
+            elevator_rad=de, aileron_rad=da, rudder_rad=dr,
+            elevator_rate_rad_s=rde, aileron_rate_rad_s=rda, rudder_rate_rad_s=rdr,
+            alpha_body_rad=alpha + (trim.alpha_body_rad if trim else 0.0),
+            mach=trim.condition.mach if trim else float("nan"),
+            altitude_ft=tr.altitude_ft, nz_g=nz_g, surfaces_saturated=self.actuators.saturation_events,
+            rate_limited=tuple(self.actuators.rate_limited.tolist()),
+            psi_stab_rad=tr.psi_stab_rad, gamma_rad=tr.gamma_rad, tas_fps=tr.tas_fps, north_ft=tr.north_ft,
+            east_ft=tr.east_ft, latitude_deg=tr.latitude_deg, longitude_deg=tr.longitude_deg,
+        )
+
     def state(self) -> PlantState:
         p, q, r, v_u, w_u, theta, phi = (float(v) for v in self.x)
         de, da, dr = (float(v) for v in self.actuators.position)
@@ -183,7 +203,7 @@ class TruthModelPlant:
         alpha = math.atan(w_u)
         beta = math.atan(v_u)
         tas = self.derivatives.u_bar_fps * math.sqrt(1.0 + v_u * v_u + w_u * w_u)
-        trim, d = self.trim, self.derivatives
+        d = self.derivatives
         # normal load factor implied by the model's Z force (aero + thrust), in g
         nz = -(d.u_bar_fps / d.g_ft_s2) * (d.c_z_alpha * alpha + d.c_z_q * q + d.c_z_de * de + d.z_intercept_1_s)
         if self.disturbance:  # air-relative angles, as JSBSim's aero angles (rates stay inertial: gyros), the
@@ -194,18 +214,7 @@ class TruthModelPlant:
                                                            dist.rates_ned, dist.u_fps, de)
             tas += dv
         tr = navigation_kernel.trajectory(self.nav, self.x, tas)  # = self.nav.trajectory(self.x, tas), compiled
-        return PlantState(
-            t_s=self.t_s, p_stab_rad_s=p, q_stab_rad_s=q, r_stab_rad_s=r,
-            alpha_stab_rad=alpha, beta_rad=beta, theta_stab_rad=theta, phi_stab_rad=phi,
-            elevator_rad=de, aileron_rad=da, rudder_rad=dr,
-            elevator_rate_rad_s=rde, aileron_rate_rad_s=rda, rudder_rate_rad_s=rdr,
-            alpha_body_rad=alpha + (trim.alpha_body_rad if trim else 0.0),
-            mach=trim.condition.mach if trim else float("nan"),
-            altitude_ft=tr.altitude_ft, nz_g=nz, surfaces_saturated=self.actuators.saturation_events,
-            rate_limited=tuple(self.actuators.rate_limited.tolist()),
-            psi_stab_rad=tr.psi_stab_rad, gamma_rad=tr.gamma_rad, tas_fps=tr.tas_fps, north_ft=tr.north_ft,
-            east_ft=tr.east_ft, latitude_deg=tr.latitude_deg, longitude_deg=tr.longitude_deg,
-        )
+        return self._plant_state(p, q, r, alpha, beta, theta, phi, (de, da, dr), (rde, rda, rdr), nz, tr)
 
     def state_reference(self) -> PlantState:
         """The Python reference of :meth:`state` (TruthDisturbance's own methods)."""
@@ -219,20 +228,9 @@ class TruthModelPlant:
             off = self.disturbance.offset(self.x, self.psi_stab_rad)
             alpha, beta = alpha - off[3], beta - off[4]
             tas += self.disturbance.air_relative(self.x, self.psi_stab_rad)[1]
-        trim, d = self.trim, self.derivatives
+        d = self.derivatives
         nz = -(d.u_bar_fps / d.g_ft_s2) * (d.c_z_alpha * alpha + d.c_z_q * q + d.c_z_de * de + d.z_intercept_1_s)
         if self.disturbance:
             nz = self.disturbance.load_factor_g(d, self.x, self.actuators.position, self.psi_stab_rad)
         tr = self.nav.trajectory(self.x, tas)
-        return PlantState(
-            t_s=self.t_s, p_stab_rad_s=p, q_stab_rad_s=q, r_stab_rad_s=r,
-            alpha_stab_rad=alpha, beta_rad=beta, theta_stab_rad=theta, phi_stab_rad=phi,
-            elevator_rad=de, aileron_rad=da, rudder_rad=dr,
-            elevator_rate_rad_s=rde, aileron_rate_rad_s=rda, rudder_rate_rad_s=rdr,
-            alpha_body_rad=alpha + (trim.alpha_body_rad if trim else 0.0),
-            mach=trim.condition.mach if trim else float("nan"),
-            altitude_ft=tr.altitude_ft, nz_g=nz, surfaces_saturated=self.actuators.saturation_events,
-            rate_limited=tuple(self.actuators.rate_limited.tolist()),
-            psi_stab_rad=tr.psi_stab_rad, gamma_rad=tr.gamma_rad, tas_fps=tr.tas_fps, north_ft=tr.north_ft,
-            east_ft=tr.east_ft, latitude_deg=tr.latitude_deg, longitude_deg=tr.longitude_deg,
-        )
+        return self._plant_state(p, q, r, alpha, beta, theta, phi, (de, da, dr), (rde, rda, rdr), nz, tr)
