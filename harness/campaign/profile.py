@@ -33,7 +33,7 @@ import time
 from collections import defaultdict
 from pathlib import Path
 
-REFERENCE_STEPS = 2000  # 5 s at 400 Hz
+from harness.plant_bench import REFERENCE_STEPS  # 2000: 5 s at 400 Hz
 
 
 class _Timed:
@@ -134,27 +134,12 @@ def folder_write_cpu(record) -> float:
 
 def jsbsim_reference_cpu(repeats: int = 3) -> float:
     """CPU s of JSBSim's stock f16 (its FCS included) flying REFERENCE_STEPS steps at 400 Hz, straight
-    and level at 10,000 ft / Mach 0.7 after JSBSim's own trim; the best of ``repeats``."""
-    import jsbsim
-    jsbsim.FGJSBBase().debug_lvl = 0
+    and level at 10,000 ft / Mach 0.7 after JSBSim's own trim (harness.plant_bench.stock_f16_trimmed,
+    the reference `vvroll bench --plants` uses too); the best of ``repeats``."""
+    from harness.plant_bench import stock_f16_trimmed
     best = float("inf")
     for _ in range(repeats):
-        fdm = jsbsim.FGFDMExec(str(jsbsim.get_default_root_dir()))
-        fdm.set_debug_level(0)
-        if not fdm.load_model("f16"):
-            raise RuntimeError("JSBSim could not load its stock f16")
-        fdm.set_dt(1.0 / 400.0)
-        fdm["ic/h-sl-ft"] = 10000.0
-        fdm["ic/mach"] = 0.7
-        fdm["ic/gamma-deg"] = 0.0
-        fdm["ic/psi-true-deg"] = 0.0
-        fdm["gear/gear-cmd-norm"] = 0.0
-        fdm["propulsion/set-running"] = -1
-        fdm.run_ic()
-        try:
-            fdm["simulation/do_simple_trim"] = 1  # straight and level (JSBSim's full trim)
-        except Exception:  # a trim that does not converge still flies: the cost is the same
-            pass
+        fdm, _notes = stock_f16_trimmed()
         t = time.thread_time()
         for _ in range(REFERENCE_STEPS):
             fdm.run()
