@@ -9,7 +9,10 @@ when the block ends, so a second Ctrl-C cannot leave run.json at "running".
 from __future__ import annotations
 
 import contextlib
+import os
 import signal
+import sys
+import threading
 
 HANDLED = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
 _state = {"defer": 0, "pending": None, "received": None}
@@ -28,8 +31,22 @@ def _handler(signum, frame):
     raise Interrupted(name)
 
 
+def _unraisable(unraisable) -> None:
+    """A handled signal that landed in a callback Python cannot raise from (e.g. the import system's
+    weakref callback) would be printed as "Exception ignored" and lost: deliver it again from a
+    helper thread, so the main thread raises it at its next safe point. Anything else: Python's hook."""
+    if isinstance(unraisable.exc_value, Interrupted):
+        sig = signal.Signals[str(unraisable.exc_value)]
+        timer = threading.Timer(0.01, os.kill, (os.getpid(), sig))
+        timer.daemon = True  # a command that ends first has nothing left to interrupt
+        timer.start()
+        return
+    sys.__unraisablehook__(unraisable)
+
+
 def install() -> None:
     """Route the handled signals to KeyboardInterrupt (main thread only; a no-op elsewhere)."""
+    sys.unraisablehook = _unraisable
     for sig in HANDLED:
         try:
             if signal.getsignal(sig) is signal.SIG_IGN and sig != signal.SIGINT:

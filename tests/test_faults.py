@@ -706,3 +706,13 @@ def test_the_api_load_run_of_a_folder_without_run_json(tmp_path):
         api.load_run(tmp_path)
     with pytest.raises(FileNotFoundError):  # as before
         api.load_run(tmp_path)
+
+
+def test_a_signal_python_could_not_raise_in_a_callback_is_delivered_again():
+    """A SIGINT landing in the import system's weakref callback was printed as "Exception ignored" and
+    lost (the start-up test's flake): harness.interrupt's unraisable hook delivers it again."""
+    code = ("import time, types\nfrom harness import interrupt\ninterrupt.install()\n"
+            "interrupt._unraisable(types.SimpleNamespace(exc_value=interrupt.Interrupted('SIGINT')))\n"
+            "try:\n    time.sleep(5)\nexcept interrupt.Interrupted as exc:\n    print('raised', exc)\n")
+    out = subprocess.run([sys.executable, "-c", code], cwd=REPO, capture_output=True, text=True, timeout=60)
+    assert out.stdout.strip() == "raised SIGINT" and "Exception ignored" not in out.stderr, (out.stdout, out.stderr)
