@@ -24,6 +24,12 @@ f is the reduced model's fast dynamics f11(X1) + f12(X2) with the surfaces at ze
 reduced_model.fast_dynamics); "trim" uses the derivative set the law designs with at the time, so a
 failure the law is told of is designed for at the trim state too.
 
+The step runs in two compiled calls (controller.law_kernel) for the pointwise design model without a
+terminal cost (the paper's law, and the failure-knowledge variants); ``_step_reference``, the same
+step in Python around the design and Riccati kernels, flies the frozen linearizations and the DARE
+terminal cost, and is what the compiled path is tested bit-equal to (tests/test_law_kernel.py). On
+the compiled path the integrators and the prefilters' outputs live in the kernel's state array.
+
 This class is a law of controller.protocol (reset, notify_failure, step, frozen_time_gains).
 """
 
@@ -39,14 +45,14 @@ from aircraft.condition import PlantState, SurfaceCommand
 from aircraft import reduced_model
 from aircraft.damage import INTACT, Damage
 from aircraft.derivatives import DerivativeSet
-from controller import design_kernel
+from controller import design_kernel, law_kernel
 from controller.design_model import DiscreteModel, affine_input_map, discretize
-from controller.limiter import CommandLimiter, LimiterResult
+from controller.limiter import NO_RELAXATION, CommandLimiter, LimiterResult
 from controller.ident_settings import IdentificationSettings
 from controller.model_guard import IdentificationSnapshot, IdentifiedModel
 from controller.linearization import Linearization, linearize
 from controller.lq import HorizonLQ, HorizonSolution
-from controller.prefilters import FirstOrderFilter, RollFlyingQualitiesFilter
+from controller.prefilters import FirstOrderFilter, RollFlyingQualitiesFilter, decay_powers
 from controller.protocol import DerivativeSource, FrozenTimeGains, LawStep, PilotCommand
 from controller.settings import LINEARIZATIONS, ControllerSettings
 
@@ -110,7 +116,19 @@ class RecedingHorizonController:
         self._packed_for: DerivativeSet | None = None  # the set self._packed was packed from
         self._pointwise = settings.linearization == "pointwise"
         self._trim_model: _TrimModel | None = None
+        # the compiled step (module docstring): its state, scratch and constants
+        self._compiled = self._pointwise and settings.terminal_cost == "none"
+        n = settings.horizon_steps
+        self._mem = np.zeros(law_kernel.MEM_SIZE)
+        self._ws = np.zeros(law_kernel.ws_size(n))
+        self._ref_horizon = self._ws[law_kernel.REF:].reshape(n, 3)  # a view: this step's r_1..r_N
+        self._cst = law_kernel.constants(settings.dt_s, pf.roll_tau_apply_s, pf.roll_tau_arrest_s, pf.alpha_tau_s,
+                                         pf.beta_tau_s, settings.reference_preview, settings.actuator_tau_s)
+        self._powers = np.array([decay_powers(tau, n - 1, settings.dt_s) for tau in
+                                 (pf.roll_tau_apply_s, pf.roll_tau_arrest_s, pf.alpha_tau_s, pf.beta_tau_s)])
         design_kernel.warm_up()
+        if self._compiled:
+            law_kernel.warm_up()
         self._start(None, PilotCommand(0.0, 0.0, 0.0))
 
     def reset(self, trim: PlantState, pilot: PilotCommand) -> None:
@@ -128,6 +146,7 @@ class RecedingHorizonController:
         self.roll_filter.reset(pilot.p_rad_s)
         self.alpha_filter.reset(pilot.alpha_stab_rad)
         self.beta_filter.reset(pilot.beta_rad)
+        self._mem[:] = (0.0, 0.0, 0.0, pilot.p_rad_s, pilot.alpha_stab_rad, pilot.beta_rad)  # z, prefilters
         self.pending_failure: tuple[float, Damage] | None = None  # (time it is learnt, s; damage)
         self.model_failed = False
         self.identified = (IdentifiedModel(self.derivatives, self.lq, self.settings,
@@ -150,6 +169,61 @@ class RecedingHorizonController:
             self.model_failed = True
 
     def step(self, state: PlantState, pilot: PilotCommand) -> ControlStep:
+        """The control for the measured ``state`` and the pilot's command now (module docstring)."""
+        if self._compiled:
+            return self._step_compiled(state, pilot)
+        return self._step_reference(state, pilot)
+
+    def _step_compiled(self, state: PlantState, pilot: PilotCommand) -> ControlStep:
+        """``_step_reference`` with the integrators, prefilters, design model, horizon LQ and the
+        limiter's inactive test in controller.law_kernel's two calls."""
+        t0 = time.perf_counter()
+        s = self.settings
+        self._update_model(state.t_s)
+        fast = state.fast_state
+        if not all(map(math.isfinite, fast)):
+            raise ValueError(f"non-finite measured state at t={state.t_s:.3f} s")
+        roll_stick = abs(pilot.p_rad_s) > 0.0
+        ident = None
+        if self.identified is not None:
+            self.derivatives, ident = self.identified.update(state, roll_stick=roll_stick)
+        if self.derivatives is not self._packed_for:  # a new set: failure learnt, or identified
+            self._packed, self._packed_for = design_kernel.pack(self.derivatives), self.derivatives
+        p, q, r, alpha, beta = fast
+        last = self.last_reference
+        ref, z = law_kernel.prepare(self._mem, self._ws, self._packed, self._powers, self._cst,
+                                    NO_RELAXATION if last is None else last, last is not None, p, q, r, alpha, beta,
+                                    state.theta_stab_rad, state.phi_stab_rad, *state.surfaces_rad, pilot.p_rad_s,
+                                    pilot.alpha_stab_rad, pilot.beta_rad)
+        t1 = time.perf_counter()
+        p_term, x_ss = self.lq._no_terminal
+        u, du, rates, drates, defl, ddefl, peak, finite = law_kernel.solve(self._mem, self._ws, self.lq.stage_w[roll_stick],
+                                                                           p_term, x_ss, self._cst)
+        horizon = HorizonSolution(u, du, rates, drates, defl, ddefl)
+        t2 = time.perf_counter()
+        lim_s = s.limiter
+        if not lim_s.enabled:
+            lim = LimiterResult(np.zeros(3), "disabled", peak - lim_s.rate_limit_rad_s, 0.0)
+        elif peak - lim_s.rate_limit_rad_s <= 0.0 and finite:  # CommandLimiter.limit's inactive test
+            lim = LimiterResult(NO_RELAXATION, "inactive", peak - lim_s.rate_limit_rad_s, 0.0)
+        else:
+            lim = self.limiter.limit(rates, drates, self._ref_horizon if s.reference_preview else ref, state.t_s)
+            if lim.status != "inactive":
+                horizon = horizon.shifted(lim.eps)
+        t3 = time.perf_counter()
+        relaxed = ref + lim.eps
+        self.last_reference = relaxed
+        id_ms = self.identified.timings_ms if self.identified is not None else {"identify": 0.0, "guard": 0.0}
+        timings = {"linearize": 1e3 * (t1 - t0) - id_ms["identify"] - id_ms["guard"], "lq": 1e3 * (t2 - t1),
+                   "limiter": 1e3 * (t3 - t2), "lp_solve": lim.solve_ms, "total": 1e3 * (time.perf_counter() - t0),
+                   "identify": id_ms["identify"], "guard": id_ms["guard"], "identify_cpu": id_ms.get("identify_cpu", 0.0),
+                   "guard_cpu": id_ms.get("guard_cpu", 0.0)}
+        return ControlStep(t_s=state.t_s, command=SurfaceCommand(*horizon.u_rad[0].tolist()), pilot=pilot,
+                           reference_prefiltered=ref, reference_relaxed=relaxed, limiter=lim, horizon=horizon,
+                           integrators=z, model_failed=self.model_failed, timings_ms=timings, identification=ident)
+
+    def _step_reference(self, state: PlantState, pilot: PilotCommand) -> ControlStep:
+        """The step in Python around the design and Riccati kernels (module docstring)."""
         t0 = time.perf_counter()
         s = self.settings
         self._update_model(state.t_s)
