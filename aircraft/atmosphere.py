@@ -68,7 +68,8 @@ the plants stay equivalent.
 
 Equivalent: the filters, intensities, scale lengths, the gust profile and direction, the rate-gust
 signs, their entry into alpha, beta and the rates, the u-gust's airspeed change (through the airspeed
-derivatives c_[yzlmn]_u extracted from JSBSim: dynamic pressure, Mach tables, the LEF law), and the
+derivatives c_[yzlmn]_u extracted from JSBSim: dynamic pressure, Mach tables, the LEF law, and their change
+with the state, :func:`speed_derivatives_at`), and the
 sample path: the truth model draws FGWinds' own deviates for the seed (:class:`aircraft.turbulence.
 FGWindsNormal`; ``truth_generator = "numpy"`` for an independent path), differing only through the
 filters' airspeed (JSBSim's moves with the aircraft, the truth model's is the trim's). A recorded path
@@ -215,6 +216,30 @@ def speed_derivatives(d: DerivativeSet) -> np.ndarray:
     return np.array([d.c_l_u or 0.0, d.c_m_u or 0.0, d.c_n_u or 0.0, d.c_z_u or 0.0, d.c_y_u or 0.0])
 
 
+def speed_derivatives_at(d: DerivativeSet, x_air, surfaces_rad) -> np.ndarray:
+    """D_u at a state: the aerodynamic terms' change per ft/s of airspeed (rows as :func:`speed_derivatives`)
+    at the air-relative fast state ``x_air`` (P, Q, R rad/s, alpha, beta rad) and ``surfaces_rad`` (de, da,
+    dr): :func:`speed_derivatives` plus their measured change with the state from the extraction point,
+    D_u(x) = D_u + H (x - x_ref) (DerivativeSet.speed_state_derivatives, .speed_reference; sums taken in
+    column order). JSBSim's airspeed derivatives move with the state (the aileron's and the rates' moments
+    scale with q-bar, the LEF's q-bar/p_s law couples into beta): in the paper roll (P -1.6 rad/s, aileron
+    -16.5 deg) dL'/dV is -0.0075 1/s^2 per ft/s against -0.00015 at the trim; this gives -0.0075. A set
+    without H: the constant D_u."""
+    du = speed_derivatives(d)
+    h, ref = d.speed_state_derivatives, d.speed_reference
+    if h is None or ref is None:
+        return du
+    x = (x_air[0], x_air[1], x_air[2], x_air[3], x_air[4], surfaces_rad[0], surfaces_rad[1], surfaces_rad[2])
+    dx = [float(x[j]) - ref[j] for j in range(8)]
+    out = np.empty(5)
+    for i in range(5):
+        acc = 0.0
+        for j in range(8):
+            acc += h[8 * i + j] * dx[j]
+        out[i] = du[i] + acc
+    return out
+
+
 def thrust_z_1_s(d: DerivativeSet) -> float:
     """Thrust's part of the Z equation's constant (1/s): z_intercept + c_z_alpha alpha0l_stab."""
     return d.z_intercept_1_s + d.c_z_alpha * d.alpha0l_stab_rad
@@ -261,13 +286,14 @@ class TruthDisturbance:
         x_air = np.array([p - pt, q - qt, r - rt, math.atan2(az, ax), math.atan2(ay, ax)])
         return x_air, math.sqrt(ax * ax + ay * ay + az * az) - u * math.sqrt(1.0 + v_u * v_u + w_u * w_u)
 
-    def correction(self, d: DerivativeSet, x7: np.ndarray, psi_rad: float) -> np.ndarray:
+    def correction(self, d: DerivativeSet, x7: np.ndarray, psi_rad: float, surfaces_rad) -> np.ndarray:
         """c (7) with x_dot = f(x, u) - c: the aerodynamic terms of Eqs. (1)-(5) at the air-relative state,
-        plus the airspeed change's (speed_derivatives), instead of at the inertial state:
-        c = A_aero (x - x_air) - D_u dv, in the order (P, Q, R, V/U, W/U, theta, phi)."""
+        plus the airspeed change's (speed_derivatives_at the air-relative state and the surfaces (rad)),
+        instead of at the inertial state: c = A_aero (x - x_air) - D_u(x_air, surfaces) dv, in the order
+        (P, Q, R, V/U, W/U, theta, phi)."""
         x_air, dv = self.air_relative(x7, psi_rad)
         fast = np.array([x7[0], x7[1], x7[2], math.atan(x7[4]), math.atan(x7[3])])
-        c = aero_matrix(d) @ (fast - x_air) - speed_derivatives(d) * dv
+        c = aero_matrix(d) @ (fast - x_air) - speed_derivatives_at(d, x_air, surfaces_rad) * dv
         out = np.zeros(7)
         out[[0, 1, 2, 4, 3]] = c
         return out
@@ -275,7 +301,8 @@ class TruthDisturbance:
     def load_factor_g(self, d: DerivativeSet, x7: np.ndarray, surfaces_rad, psi_rad: float) -> float:
         """Normal load factor (g) of the Z force: aero at the air-relative state and airspeed, plus thrust."""
         x_air, dv = self.air_relative(x7, psi_rad)
-        z = aero_terms(d, x_air, surfaces_rad)[3] + speed_derivatives(d)[3] * dv + thrust_z_1_s(d)
+        z = (aero_terms(d, x_air, surfaces_rad)[3] + speed_derivatives_at(d, x_air, surfaces_rad)[3] * dv
+             + thrust_z_1_s(d))
         return -(d.u_bar_fps / d.g_ft_s2) * z
 
     def offset(self, x7: np.ndarray, psi_rad: float) -> np.ndarray:

@@ -43,6 +43,9 @@ class Provenance:
     method: str = "central differences of JSBSim aero forces/moments at the trim point"
 
 
+_VECTORS = ("speed_state_derivatives", "speed_reference")
+
+
 @dataclass(frozen=True)
 class DerivativeSet:
     """Paper symbols, Eqs. (1)-(5). Units in :data:`UNITS`.
@@ -64,7 +67,11 @@ class DerivativeSet:
     aerodynamic terms of the Y, Z, L', M, N' rows per ft/s of airspeed at fixed alpha, beta, rates and
     surfaces (dynamic pressure, Mach tables, the LEF's qbar/p_s law). The paper's model holds U constant
     and never uses them; the truth plant applies them to the airspeed change of a gust only
-    (:mod:`aircraft.atmosphere`).
+    (:mod:`aircraft.atmosphere`). ``speed_state_derivatives``: how those five change with the state, 40
+    mixed second derivatives d(c_[lmnzy]_u)/dx, row-major, rows (L', M, N', Z, Y) as
+    atmosphere.speed_derivatives, columns x = (P, Q, R, alpha, beta, de, da, dr) (units of the row per ft/s,
+    per rad/s or rad), measured about ``speed_reference``, the extraction point (P, Q, R rad/s, alpha, beta,
+    de, da, dr rad). Not coefficients: :meth:`coefficients` leaves them out; JSON keeps them.
     """
 
     u_bar_fps: float
@@ -109,6 +116,17 @@ class DerivativeSet:
     c_l_u: float | None = None
     c_m_u: float | None = None
     c_n_u: float | None = None
+    speed_state_derivatives: tuple[float, ...] | None = None
+    speed_reference: tuple[float, ...] | None = None
+
+    def __post_init__(self):
+        for name, size in (("speed_state_derivatives", 40), ("speed_reference", 8)):
+            v = getattr(self, name)
+            if v is not None:
+                v = tuple(float(x) for x in v)
+                if len(v) != size:
+                    raise ValueError(f"{name}: expected {size} values, got {len(v)}")
+                object.__setattr__(self, name, v)
 
     def pitch_moment_alpha(self, alpha_rad: float) -> float:
         """The alpha term of Q_dot (1/s^2): c_m_alpha alpha, plus the kink's part when set."""
@@ -134,15 +152,17 @@ class DerivativeSet:
         return self.c_t * math.sin(self.alpha0l_stab_rad - self.alpha0l_body_rad) - self.c_z_alpha * self.alpha0l_stab_rad
 
     def coefficients(self) -> dict[str, float]:
-        """Every numeric field (name -> value); the optional kink fields only when set."""
+        """Every scalar field (name -> value); the optional kink fields only when set."""
         return {f.name: getattr(self, f.name) for f in fields(self)
-                if f.name != "provenance" and getattr(self, f.name) is not None}
+                if f.name not in ("provenance",) + _VECTORS and getattr(self, f.name) is not None}
 
     def to_json(self) -> str:
-        return json.dumps({"derivatives": self.coefficients(), "units": UNITS,
+        vectors = {k: list(getattr(self, k)) for k in _VECTORS if getattr(self, k) is not None}
+        return json.dumps({"derivatives": self.coefficients(), **vectors, "units": UNITS,
                            "provenance": asdict(self.provenance)}, indent=2, sort_keys=True)
 
     @classmethod
     def from_json(cls, text: str) -> "DerivativeSet":
         data = json.loads(text)
-        return cls(**data["derivatives"], provenance=Provenance(**data["provenance"]))
+        vectors = {k: data[k] for k in _VECTORS if k in data}
+        return cls(**data["derivatives"], **vectors, provenance=Provenance(**data["provenance"]))

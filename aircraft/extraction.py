@@ -18,7 +18,11 @@ pitching moment exactly at trim:
   pitching moment at trim.
 
 Airspeed derivatives c_[yzlmn]_u (used only for a gust's airspeed change, :mod:`aircraft.atmosphere`):
-central differences over +/-1 % of the trim airspeed at the trim's angles, rates and surfaces.
+central differences over +/-1 % of the trim airspeed at the trim's angles, rates and surfaces; their change
+with the state (``speed_state_derivatives``): central differences of those over the steps above (mixed
+second derivatives). JSBSim's airspeed derivatives are far from constant: in the paper roll (P -1.6 rad/s,
+aileron -16.5 deg) dL'/dV is -0.0075 1/s^2 per ft/s against -0.00015 at the trim, and this expansion gives
+-0.0075 (tests/test_atmosphere.py).
 """
 
 from __future__ import annotations
@@ -175,8 +179,16 @@ def extract(trim: Trim, state: damage.Damage = damage.INTACT, fdm=None) -> Deriv
     c_m_q, c_m_de = jac[M, d["Q"]], jac[M, d["de"]]
     c_m_0 = y0[M] - c_m_q * q0 - c_m_de * de_t
     # last: the engine's state after these evaluations is not the trim's
-    speed = (ev(*x0, speed_scale=1.0 + SPEED_STEP) - ev(*x0, speed_scale=1.0 - SPEED_STEP)) / (
-        2.0 * SPEED_STEP * trim.vt_fps)
+    def speed_at(x):
+        return (ev(*x, speed_scale=1.0 + SPEED_STEP) - ev(*x, speed_scale=1.0 - SPEED_STEP)) / (
+            2.0 * SPEED_STEP * trim.vt_fps)
+    speed = speed_at(x0)
+    h_speed = np.zeros((5, 8))  # d(speed)/dx: the airspeed derivatives' change with the state (rows Y Z L M N)
+    for i, h in enumerate(steps):
+        xp, xm = x0.copy(), x0.copy()
+        xp[i] += h
+        xm[i] -= h
+        h_speed[:, i] = (speed_at(xp) - speed_at(xm)) / (2.0 * h)
 
     return DerivativeSet(
         u_bar_fps=u, g_ft_s2=jsbsim_fdm.gravity_ft_s2(fdm),
@@ -199,4 +211,5 @@ def extract(trim: Trim, state: damage.Damage = damage.INTACT, fdm=None) -> Deriv
                    "pitch_stiffness": mode}),
         alpha_kink_stab_rad=kink, c_m_alpha_beyond=beyond,
         c_y_u=speed[Y], c_z_u=speed[Z], c_l_u=speed[L], c_m_u=speed[M], c_n_u=speed[N],
+        speed_state_derivatives=tuple(h_speed[[L, M, N, Z, Y]].ravel()), speed_reference=tuple(x0),
     )

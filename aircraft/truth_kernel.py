@@ -46,21 +46,27 @@ COEFFICIENTS = ("c_l_pq", "c_l_qr", "c_l_p", "c_l_r", "c_l_beta", "c_l_da", "c_l
 G_U, Z_INTERCEPT, KINK, M_ALPHA_BEYOND, TWO = range(len(COEFFICIENTS), len(COEFFICIENTS) + 5)
 SPEED_DERIVATIVES = ("c_l_u", "c_m_u", "c_n_u", "c_z_u", "c_y_u")  # atmosphere.speed_derivatives' rows
 L_U, M_U, N_U, Z_U, Y_U = range(len(COEFFICIENTS) + 5, len(COEFFICIENTS) + 10)
-ALPHA0L, THRUST_Z, U_OVER_G = range(len(COEFFICIENTS) + 10, len(COEFFICIENTS) + 13)
-N_PACKED = len(COEFFICIENTS) + 13
+ALPHA0L, THRUST_Z, U_OVER_G, HAS_SPEED_STATE = range(len(COEFFICIENTS) + 10, len(COEFFICIENTS) + 14)
+SPEED_REF = len(COEFFICIENTS) + 14  # 8: DerivativeSet.speed_reference
+SPEED_H = SPEED_REF + 8  # 40: DerivativeSet.speed_state_derivatives, row-major
+N_PACKED = SPEED_H + 40
 N_STATE = 7
 
 
 def pack(d: DerivativeSet) -> np.ndarray:
     """The derivative set as the kernel's float vector (module docstring; then the airspeed derivatives
-    of aircraft.atmosphere.speed_derivatives, 0 where the set has none)."""
+    of aircraft.atmosphere.speed_derivatives, 0 where the set has none, the load-factor constants, and
+    speed_derivatives_at's flag, reference (8) and H (40), zeros without them)."""
     kink = d.alpha_kink_stab_rad
     tail = (d.g_ft_s2 / d.u_bar_fps, d.z_intercept_1_s, math.nan if kink is None else kink,
             math.nan if kink is None else d.c_m_alpha_beyond, 2.0)
     speed = tuple(float(getattr(d, name) or 0.0) for name in SPEED_DERIVATIVES)
     load = (d.alpha0l_stab_rad, d.z_intercept_1_s + d.c_z_alpha * d.alpha0l_stab_rad,  # atmosphere.thrust_z_1_s
             d.u_bar_fps / d.g_ft_s2)
-    return np.array([float(getattr(d, name)) for name in COEFFICIENTS] + list(tail) + list(speed) + list(load))
+    has = d.speed_state_derivatives is not None and d.speed_reference is not None
+    state = (1.0 if has else 0.0,) + (tuple(d.speed_reference) + tuple(d.speed_state_derivatives) if has else (0.0,) * 48)
+    return np.array([float(getattr(d, name)) for name in COEFFICIENTS] + list(tail) + list(speed) + list(load)
+                    + list(state))
 
 
 @njit(cache=True)
@@ -181,10 +187,24 @@ def _wind_in_stab(x, psi, wind, rates):
 
 
 @njit(cache=True)
-def _air_outputs(k, x, psi, wind, rates, u, de):
+def _speed_derivatives_at(k, p_air, q_air, r_air, alpha_air, beta_air, s, du):
+    """du (5) = aircraft.atmosphere.speed_derivatives_at(d, x_air, s), term by term."""
+    du[0], du[1], du[2], du[3], du[4] = k[L_U], k[M_U], k[N_U], k[Z_U], k[Y_U]
+    if k[HAS_SPEED_STATE] == 0.0:
+        return
+    x = (p_air, q_air, r_air, alpha_air, beta_air, s[0], s[1], s[2])
+    for i in range(5):
+        acc = 0.0
+        for j in range(8):
+            acc += k[SPEED_H + 8 * i + j] * (x[j] - k[SPEED_REF + j])
+        du[i] = du[i] + acc
+
+
+@njit(cache=True)
+def _air_outputs(k, x, psi, wind, rates, u, s):
     """What TruthModelPlant.state reports in turbulence: (alpha_air, beta_air [rad], airspeed change
     [ft/s], nz [g]) as alpha - offset[3], beta - offset[4], air_relative's dv and load_factor_g
-    (aircraft.atmosphere.TruthDisturbance) compute them."""
+    (aircraft.atmosphere.TruthDisturbance) compute them; s: the surfaces (rad)."""
     p, q, r, v_u, w_u = x[0], x[1], x[2], x[3], x[4]
     wx, wy, wz, pt, qt, rt = _wind_in_stab(x, psi, wind, rates)
     alpha, beta = math.atan(w_u), math.atan(v_u)
@@ -193,16 +213,18 @@ def _air_outputs(k, x, psi, wind, rates, u, de):
     ax, ay, az = u - wx, v_u * u - wy, w_u * u - wz  # air_relative()
     dv = math.sqrt(ax * ax + ay * ay + az * az) - u * math.sqrt(1.0 + v_u * v_u + w_u * w_u)
     alpha_air, q_air = math.atan2(az, ax), q - qt
-    z = k[Z_ALPHA] * (alpha_air - k[ALPHA0L]) + k[Z_Q] * q_air + k[Z_DE] * de  # aero_terms()[3]
-    z = z + k[Z_U] * dv + k[THRUST_Z]
+    z = k[Z_ALPHA] * (alpha_air - k[ALPHA0L]) + k[Z_Q] * q_air + k[Z_DE] * s[0]  # aero_terms()[3]
+    du = np.empty(5)
+    _speed_derivatives_at(k, p - pt, q_air, r - rt, alpha_air, math.atan2(ay, ax), s, du)
+    z = z + du[3] * dv + k[THRUST_Z]
     return alpha - off3, beta - off4, dv, -k[U_OVER_G] * z
 
 
 @njit(cache=True)
-def _correction(k, x, psi, wind, rates, u, out):
-    """out = TruthDisturbance.correction(d, x, psi) for the held sample: wind (NED, ft/s) and rate
-    gusts (NED axes, rad/s) at heading psi (rad); u = U-bar (ft/s). Term by term as
-    aircraft.atmosphere (air_relative, aero_matrix, speed_derivatives) and frames.dcm_ned_to_body."""
+def _correction(k, x, psi, wind, rates, u, s, du, out):
+    """out = TruthDisturbance.correction(d, x, psi, s) for the held sample: wind (NED, ft/s) and rate
+    gusts (NED axes, rad/s) at heading psi (rad), surfaces s (rad); u = U-bar (ft/s), du scratch (5). Term by term as aircraft.atmosphere (air_relative, aero_matrix,
+    speed_derivatives_at) and frames.dcm_ned_to_body."""
     p, q, r, v_u, w_u = x[0], x[1], x[2], x[3], x[4]
     wx, wy, wz, pt, qt, rt = _wind_in_stab(x, psi, wind, rates)
     ax, ay, az = u - wx, v_u * u - wy, w_u * u - wz
@@ -210,11 +232,12 @@ def _correction(k, x, psi, wind, rates, u, out):
     e3 = math.atan(w_u) - math.atan2(az, ax)
     e4 = math.atan(v_u) - math.atan2(ay, ax)
     dv = math.sqrt(ax * ax + ay * ay + az * az) - u * math.sqrt(1.0 + v_u * v_u + w_u * w_u)
-    out[0] = _gemv5(k[L_P], 0.0, k[L_R], 0.0, k[L_BETA], e0, e1, e2, e3, e4) - k[L_U] * dv
-    out[1] = _gemv5(0.0, k[M_Q], 0.0, k[M_ALPHA], 0.0, e0, e1, e2, e3, e4) - k[M_U] * dv
-    out[2] = _gemv5(k[N_P], 0.0, k[N_R], 0.0, k[N_BETA], e0, e1, e2, e3, e4) - k[N_U] * dv
-    out[4] = _gemv5(0.0, k[Z_Q], 0.0, k[Z_ALPHA], 0.0, e0, e1, e2, e3, e4) - k[Z_U] * dv
-    out[3] = _gemv5(k[Y_P], 0.0, k[Y_R], 0.0, k[Y_BETA], e0, e1, e2, e3, e4) - k[Y_U] * dv
+    _speed_derivatives_at(k, p - pt, q - qt, r - rt, math.atan2(az, ax), math.atan2(ay, ax), s, du)
+    out[0] = _gemv5(k[L_P], 0.0, k[L_R], 0.0, k[L_BETA], e0, e1, e2, e3, e4) - du[0] * dv
+    out[1] = _gemv5(0.0, k[M_Q], 0.0, k[M_ALPHA], 0.0, e0, e1, e2, e3, e4) - du[1] * dv
+    out[2] = _gemv5(k[N_P], 0.0, k[N_R], 0.0, k[N_BETA], e0, e1, e2, e3, e4) - du[2] * dv
+    out[4] = _gemv5(0.0, k[Z_Q], 0.0, k[Z_ALPHA], 0.0, e0, e1, e2, e3, e4) - du[3] * dv
+    out[3] = _gemv5(k[Y_P], 0.0, k[Y_R], 0.0, k[Y_BETA], e0, e1, e2, e3, e4) - du[4] * dv
     out[5] = 0.0
     out[6] = 0.0
 
@@ -223,16 +246,16 @@ def _correction(k, x, psi, wind, rates, u, out):
 def _rk4_disturbed(k, x, start, mids, ends, h, winds, rates, u, psi):
     """(X7 after each sub-step (n, 7), index of the first non-finite sub-step or -1, heading psi after)
     in turbulence and gusts: each sub-step's correction from its sample (winds, rates (n, 3): NED ft/s
-    and rad/s) at the state and heading it starts from, held over it; psi (rad) advanced from the
-    start state's rates, as TruthModelPlant.step_reference does."""
+    and rad/s) at the state, surfaces and heading it starts from, held over it; psi (rad) advanced from
+    the start state's rates, as TruthModelPlant.step_reference does."""
     n = ends.shape[0]
     k1, k2, k3, k4 = np.empty(N_STATE), np.empty(N_STATE), np.empty(N_STATE), np.empty(N_STATE)
-    xs, corr = np.empty(N_STATE), np.empty(N_STATE)
+    xs, corr, du = np.empty(N_STATE), np.empty(N_STATE), np.empty(5)
     out = np.empty((n, N_STATE))
     xc = x.copy()
     u0 = start.copy()
     for i in range(n):
-        _correction(k, xc, psi, winds[i], rates[i], u, corr)
+        _correction(k, xc, psi, winds[i], rates[i], u, u0, du, corr)
         q0, r0, th0, ph0 = xc[1], xc[2], xc[5], xc[6]
         finite = _substep(k, xc, u0, mids, ends, i, h, corr, k1, k2, k3, k4, xs)
         out[i, :] = xc
@@ -256,4 +279,4 @@ def warm_up() -> None:
     _rk4(k, np.zeros(N_STATE), np.zeros(3), np.zeros((1, 3)), np.zeros((1, 3)), 0.0025, np.zeros(N_STATE))
     _rk4_disturbed(k, np.zeros(N_STATE), np.zeros(3), np.zeros((1, 3)), np.zeros((1, 3)), 0.0025, np.zeros((1, 3)),
                    np.zeros((1, 3)), 800.0, 0.0)
-    _air_outputs(k, np.zeros(N_STATE), 0.0, np.zeros(3), np.zeros(3), 800.0, 0.0)
+    _air_outputs(k, np.zeros(N_STATE), 0.0, np.zeros(3), np.zeros(3), 800.0, np.zeros(3))

@@ -149,7 +149,7 @@ class TruthModelPlant:
         for _ in range(n):
             if self.disturbance:
                 dist.advance(self.t_s)
-                corr = dist.correction(d, self.x, self.psi_stab_rad)
+                corr = dist.correction(d, self.x, self.psi_stab_rad, self.actuators.position)
             s0 = self.actuators.position.copy()
             um = self.actuators.position_after(0.5 * h)  # lag, rate and position limits at the midpoint
             u1 = self.actuators.step(h)
@@ -211,7 +211,8 @@ class TruthModelPlant:
             # TruthDisturbance's offset, air_relative and load_factor_g (state_reference: those)
             dist = self.disturbance
             alpha, beta, dv, nz = truth_kernel.air_outputs(self._packed(), self.x, self.psi_stab_rad, dist.wind_ned,
-                                                           dist.rates_ned, dist.u_fps, de)
+                                                           dist.rates_ned, dist.u_fps,
+                                                           np.asarray(self.actuators.position, dtype=float))
             tas += dv
         tr = navigation_kernel.trajectory(self.nav, self.x, tas)  # = self.nav.trajectory(self.x, tas), compiled
         return self._plant_state(p, q, r, alpha, beta, theta, phi, (de, da, dr), (rde, rda, rdr), nz, tr)

@@ -35,11 +35,13 @@ def test_bad_input_exits_2_with_one_line(argv, capsys):
 
 @pytest.mark.slow
 def test_plants_agree_in_turbulence_on_one_sample_path(tmp_path, monkeypatch):
-    """The issue-23 measurement, short: seeds 1-2, a 4-s turn hold and the 5-s paper roll, closed loop, both
+    """The issue-23 measurement, short: seeds 2-3, a 4-s turn hold and the 5-s paper roll, closed loop, both
     plants on JSBSim's sample path: the turbulence's effect on P, R, beta, alpha agrees within 15 % (docs/results.md
-    has seeds 1-12: within 3 % in the hold). Before the rate-gust signs were fixed, the hold's P differed 2x."""
+    has seeds 1-12: within 3 % in the hold). Before the rate-gust signs were fixed, the hold's P differed 2x; before
+    the truth model's airspeed derivatives followed the state (atmosphere.speed_derivatives_at), seed 3's roll P
+    differed 1.76x (JSBSim's aileron loses q-bar in the tail gust; the arrest is aileron-rate-bound)."""
     monkeypatch.setattr(agreement, "TURN_HOLD_S", 4.0)
-    result = agreement.measure([1, 2], "moderate", 2, tmp_path)
+    result = agreement.measure([2, 3], "moderate", 2, tmp_path)
     hold = result["72° turn hold"]
     for c in agreement.JUDGED:
         ratio = hold["jsbsim"][c].mean_rms / hold["truth"][c].mean_rms

@@ -329,3 +329,37 @@ def test_aero_terms_are_the_aerodynamic_part_of_the_reduced_model(derivatives):
         expected = aero_terms(derivatives, x, u)
         assert full - rest == pytest.approx(expected, abs=1e-12)
     assert thrust_z_1_s(derivatives) == pytest.approx(bare.z_intercept_1_s)  # what c_z_alpha = 0 leaves
+
+
+@pytest.mark.parametrize("name, dx", [("roll", {0: -1.6, 6: math.radians(-16.5)}), ("sideslip", {4: math.radians(2.0)}),
+                                      ("rudder", {7: math.radians(5.0)}), ("elevator", {5: math.radians(-3.0)})])
+def test_airspeed_derivatives_follow_the_state_as_jsbsims_do(trim, derivatives, name, dx):
+    """The u-gust's effect away from the trim: JSBSim's airspeed derivatives of L', M, N', Z, Y (central
+    differences over +/-1 % airspeed at the state) against atmosphere.speed_derivatives_at. In the paper roll
+    (P -1.6 rad/s, aileron -16.5 deg) JSBSim's dL'/dV is -0.0075 against the trim's -0.00015 (the constant set
+    said so and the truth model missed the aileron's q-bar loss in a tail gust: seed 3's arrest, docs/results.md);
+    the state expansion gives it within 1 %, and N', where a q-bar scaling of the linear terms is wrong in sign."""
+    from aircraft.atmosphere import speed_derivatives, speed_derivatives_at
+    from aircraft.extraction import _Evaluator
+    ev = _Evaluator(jsbsim_fdm.new_fdm(config=trim.config), trim)
+    x = np.array(derivatives.speed_reference)
+    for i, v in dx.items():
+        x[i] += v
+    jsb = ((ev(*x, speed_scale=1.01) - ev(*x, speed_scale=0.99)) / (0.02 * trim.vt_fps))[[2, 3, 4, 1, 0]]
+    ours = speed_derivatives_at(derivatives, x[:5], x[5:])
+    scale = np.abs(jsb).max(), np.abs(jsb[[0, 2]]).max()
+    assert ours == pytest.approx(jsb, abs=0.02 * scale[0])
+    assert ours[[0, 2]] == pytest.approx(jsb[[0, 2]], abs=0.03 * scale[1])  # the lateral rows, at their own scale
+    if name == "roll":
+        assert abs(speed_derivatives(derivatives)[0] - jsb[0]) > 0.9 * abs(jsb[0])  # the constant misses it
+    assert speed_derivatives_at(derivatives, np.array(derivatives.speed_reference[:5]),
+                                np.array(derivatives.speed_reference[5:])) == pytest.approx(speed_derivatives(derivatives))
+
+
+def test_derivative_set_keeps_its_airspeed_expansion_through_json(derivatives):
+    from aircraft.derivatives import DerivativeSet
+    back = DerivativeSet.from_json(derivatives.to_json())
+    assert back == derivatives and len(back.speed_state_derivatives) == 40 and len(back.speed_reference) == 8
+    assert "speed_state_derivatives" not in derivatives.coefficients()
+    with pytest.raises(ValueError, match="speed_reference: expected 8 values, got 3"):
+        dataclasses.replace(derivatives, speed_reference=(0.0, 1.0, 2.0))
