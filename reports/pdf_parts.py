@@ -15,7 +15,9 @@ whole document. What the pieces cannot know, the join puts back:
   what the links name) are rebuilt from every piece's real anchors;
 - the outline (bookmarks): rebuilt from every piece's headings with WeasyPrint's own tree builder.
 
-Sections go to ``workers`` processes longest first (reports.pool), several sections per process
+A top-level section whose parts each start a page (``section.page``: the scenario pages) is cut into
+those parts (:func:`page_pieces`), so that the longest section (the scenarios: ~half the PDF's CPU)
+is shared out too. Pieces go to ``workers`` processes longest first (reports.pool), several per process
 when there are more sections than processes (a process lays its sections out as one document; their
 pages are taken back apart at each section's first page). ``write_pdf_parts`` returns None when the
 document has no top-level sections to split, when a check fails (the front piece's page count
@@ -39,6 +41,8 @@ TOC_NUMBERS = '<style>@media print { nav.toc a::after { content: leader(".") " "
 _TOC_LINK = re.compile(r'(<nav class="toc">.*?</nav>)', re.S)
 _HREF = re.compile(r'<a href="#([^"]+)">')
 _IMG = re.compile(r"<img\b")
+_CELL = re.compile(r"<t[dh]\b")
+_SECTION_TAG = re.compile(r'<section id="([^"]*)"( class="page")?|</section>')
 
 
 def split(html: str) -> tuple[str, str, list[str], str] | None:
@@ -66,14 +70,43 @@ def split(html: str) -> tuple[str, str, list[str], str] | None:
     return html[:body], html[body:starts[0]], [html[s:e] for s, e in zip(starts, ends)], html[end:]
 
 
+def page_pieces(section: str) -> list[tuple[str, str]]:
+    """A top-level section as pieces that each start a page: [(html, the id at its start)]. Cut before
+    each child section of class "page" (the template's ``section.page > h3 { break-before: page }``);
+    a later piece is wrapped in the section's own tag without its id (the section has no box of its
+    own: no margin, border or padding), so each piece lays out alone as it does in place. A section
+    without such children: one piece."""
+    opening = re.match(r'<section\b[^>]*>', section).group()
+    own = re.match(r'<section id="([^"]*)"', opening).group(1)
+    inner = section[len(opening):-len("</section>")]
+    depth, cuts = 0, []
+    for m in _SECTION_TAG.finditer(inner):
+        if m.group() == "</section>":
+            depth -= 1
+            continue
+        if depth == 0 and m.group(2):
+            cuts.append((m.start(), m.group(1)))
+        depth += 1
+    if not cuts or not inner[:cuts[0][0]].strip():
+        cuts = cuts[1:]  # nothing before the first page-starting child: it stays with the section's head
+    if not cuts:
+        return [(section, own)]
+    bare = re.sub(r'\sid="[^"]*"', "", opening, count=1)
+    starts = [0] + [at for at, _ in cuts]
+    ends = [at for at, _ in cuts] + [len(inner)]
+    return [((opening if k == 0 else bare) + inner[a:b] + "</section>", own if k == 0 else cuts[k - 1][1])
+            for k, (a, b) in enumerate(zip(starts, ends))]
+
+
 def _with_style(head: str, *styles: str) -> str:
     i = head.rfind("</head>")
     return head[:i] + "".join(styles) + head[i:]
 
 
 def _cost(section: str) -> float:
-    """Layout effort, estimated: characters of markup (images are file links here) plus a figure's worth."""
-    return len(section) + 20000.0 * len(_IMG.findall(section))
+    """Layout and drawing CPU, estimated in ms (fitted on validate's 42-run report, each section laid out
+    alone, WeasyPrint 70): ~3 ms a table cell, ~57 ms a figure (image, mark, caption), 5 us a character."""
+    return 3.0 * len(_CELL.findall(section)) + 57.0 * len(_IMG.findall(section)) + 0.005 * len(section)
 
 
 def _bins(sections: list[str], workers: int) -> list[list[int]]:
@@ -172,9 +205,11 @@ def write_pdf_parts(html: str, pdf_path, base_url: str, workers: int) -> bool:
     parts = split(html)
     if parts is None:
         return False
-    head, front, sections, tail = parts
+    head, front, tops, tail = parts
+    pieces = [piece for top in tops for piece in page_pieces(top)]
+    sections, ids = [p[0] for p in pieces], [p[1] for p in pieces]
+    parts = (head, front, sections, tail)
     bins = _bins(sections, workers)
-    ids = [re.match(r'<section id="([^"]*)"', s).group(1) for s in sections]
     state = {"base_url": base_url, "parent": os.getpid(), "facts": multiprocessing.get_context("fork").SimpleQueue()
              if "fork" in multiprocessing.get_all_start_methods() else queue.SimpleQueue(),
              "bins": [_with_style(head, NO_FOOTER) + "".join(sections[i] for i in b) + tail for b in bins]}

@@ -55,7 +55,8 @@ def _document():
         sub = [Section(f"Part {k}.{j}", [f"Text of part {k}.{j}. " * 30,
                                         Table(["a", "b"], [[Cell(f"{k}.{i}", num=True), "x" * (i % 7)]
                                                            for i in range(12 * (k + 1))], f"Table of {k}.{j}"),
-                                        DocFigure(png, f"A figure in {k}.{j}")]) for j in range(k + 1)]
+                                        DocFigure(png, f"A figure in {k}.{j}")],
+                       css="page" if k == 3 else "") for j in range(k + 1)]  # section 3: a page per part
         sections.append(Section(f"Section {k}", [f"Intro {k}"] + sub))
     return Document("PDF parts test", ["An intro."], [], sections, "GENERATED")
 
@@ -137,6 +138,30 @@ def test_a_document_without_top_level_sections_is_not_split():
                                               '</section></section><section id="c"></section></body></html>')
     assert front == "<h1>t</h1>" and [s[:16] for s in secs] == ['<section id="a">', '<section id="c">']
     assert pdf_parts._bins(["x" * 10, "y" * 1000, "z" * 20], 2) == [[1], [0, 2]]
+
+
+def test_a_section_whose_parts_start_pages_is_cut_before_each_part():
+    from reports import pdf_parts
+    from reports.render import render_html
+    section = ('<section id="s"><h2>S</h2><p>intro</p><section id="a" class="page"><h3>A</h3>'
+               '<section id="a1"><h4>A1</h4></section></section>\n<section id="b" class="page"><h3>B</h3></section>'
+               '<section id="c"><h3>C</h3></section></section>')
+    pieces = pdf_parts.page_pieces(section)
+    assert [i for _, i in pieces] == ["s", "a", "b"]  # C does not start a page: it stays with B
+    assert pieces[0][0] == '<section id="s"><h2>S</h2><p>intro</p></section>'
+    assert pieces[1][0].startswith('<section><section id="a" class="page">') and "A1" in pieces[1][0]
+    assert pieces[2][0].endswith('<section id="c"><h3>C</h3></section></section>')
+    assert pdf_parts.page_pieces('<section id="t"><h2>T</h2><section id="u"><h3>U</h3></section></section>') == \
+        [('<section id="t"><h2>T</h2><section id="u"><h3>U</h3></section></section>', "t")]
+    # the test document's section 3 has four parts that start pages: five pieces (the PDF test joins them)
+    _, _, tops, _ = pdf_parts.split(render_html(_document()))
+    assert [len(pdf_parts.page_pieces(t)) for t in tops] == [1, 1, 1, 5]
+
+
+def test_the_layout_cost_estimate_counts_cells_and_figures():
+    from reports import pdf_parts
+    assert pdf_parts._cost("<table><tr><td>1</td><th>2</th></tr></table>") == pytest.approx(6.0 + 0.005 * 44)
+    assert pdf_parts._cost('<img src="x">') == pytest.approx(57.0 + 0.005 * 13)
 
 
 def test_the_pdf_takes_a_figures_png_data_as_it_is_the_same_bytes_weasyprint_would_compress():
