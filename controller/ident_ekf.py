@@ -60,7 +60,7 @@ import numpy as np
 
 from aircraft.derivatives import DerivativeSet
 from controller import ident_kernel
-from controller.ident_channel import ChannelFilter
+from controller.ident_channel import CHANNEL_STATES, ChannelFilter
 from controller.ident_settings import CHANNEL_ROWS, ROWS, Estimate, FilterErrorSettings, prior_moments
 
 
@@ -169,6 +169,22 @@ class FilterErrorIdentifier:
         self._row_ix = row_ix
         self._row_logvar0 = np.array(logvar0)
         self._info_blocks = np.tile(np.eye(5), (len(row_ix), 1, 1))
+        # estimate()'s gathers from the two channels' covariances laid end to end (lateral n x n, then pitch):
+        # the parameters' variances, and each row's derivative block into its padded 5 x 5 slot
+        sizes = {ch: (len(rows), sum(len(ROWS[r]) for r in rows)) for ch, rows in CHANNEL_ROWS.items()}
+        n_x = {ch: len(CHANNEL_STATES[ch]) for ch in CHANNEL_ROWS}
+        dims = {ch: n_x[ch] + sizes[ch][1] for ch in CHANNEL_ROWS}
+        base = {"lateral": 0, "pitch": dims["lateral"] ** 2}
+        var_idx = [base[ch] + (n_x[ch] + j) * (dims[ch] + 1) for ch in CHANNEL_ROWS for j in range(sizes[ch][1])]
+        src, dest = [], []
+        for k, (is_lat, ix, n) in enumerate(row_ix):
+            ch = "lateral" if is_lat else "pitch"
+            rows_i, cols_i = ix
+            for a in range(n):
+                for b in range(n):
+                    src.append(base[ch] + (n_x[ch] + int(rows_i[a, 0])) * dims[ch] + n_x[ch] + int(cols_i[0, b]))
+                    dest.append(k * 25 + a * 5 + b)
+        self._var_idx, self._block_src, self._block_dest = np.array(var_idx), np.array(src), np.array(dest)
 
     def reset(self) -> None:
         self._last = None
@@ -259,15 +275,15 @@ class FilterErrorIdentifier:
         excitation measures of controller.ident_settings.Estimate (the same as excitation_from_cov, vectorized)."""
         if self._estimate is None:
             lat, pit = self.filters["lateral"], self.filters["pitch"]
-            p_lat, p_pit = lat.cov[lat.n_x:, lat.n_x:], pit.cov[pit.n_x:, pit.n_x:]
-            th = np.concatenate([lat.x[lat.n_x:], pit.x[pit.n_x:]])
-            var = np.maximum(np.concatenate([np.diag(p_lat), np.diag(p_pit)]), 0.0)
+            th = np.concatenate((lat.x[lat.n_x:], pit.x[pit.n_x:]))
+            flat = np.concatenate((lat.cov.ravel(), pit.cov.ravel()))  # gathers by index (_layout): one copy
+            var = np.maximum(flat[self._var_idx], 0.0)
             values = dict(zip(self._names, th.tolist()))
             sd = dict(zip(self._names, np.sqrt(var).tolist()))
-            excited = dict(zip(self._deriv_names, np.clip(1.0 - var[self._deriv_idx] / self._deriv_var0, 0.0, 1.0).tolist()))
+            excited = dict(zip(self._deriv_names, np.minimum(np.maximum(1.0 - var[self._deriv_idx] / self._deriv_var0,
+                                                                        0.0), 1.0).tolist()))
             blocks = self._info_blocks
-            for k, (is_lat, ix, n) in enumerate(self._row_ix):
-                blocks[k, :n, :n] = (p_lat if is_lat else p_pit)[ix]
+            blocks.reshape(-1)[self._block_dest] = flat[self._block_src]
             sign, logdet = np.linalg.slogdet(blocks)
             bits = np.where(sign > 0, 0.5 * (self._row_logvar0 - logdet) / math.log(2.0), np.inf)
             info_bits = dict(zip(ROWS, np.maximum(bits, 0.0).tolist()))

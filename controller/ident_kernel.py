@@ -208,9 +208,38 @@ def _monitor(nu, channel_of, short, base, up, down, base_n, t_s, c, scale):
     return scale, fired[0], fired[1]
 
 
+@njit(cache=True)
+def _loop_radii(ad_own, bd_own, ad_old, bd_old, f, fz, tracked, dt):
+    """The guard's closed-loop check (controller.model_guard.IdentifiedModel.closed_loop_check): the spectral
+    radius of the (n + 3)-square map (xi_k, z_k) -> (xi_{k+1}, z_{k+1}) of the law (F, F_z) around each
+    plant (ad, bd), as model_guard.loop_matrix builds it (tracked: the rows the integrators see). Returns
+    (radius around the own model, radius around the last accepted one)."""
+    n = ad_own.shape[0]
+    m = tracked.size
+    f = np.ascontiguousarray(f)
+    fz = np.ascontiguousarray(fz)
+    out = np.empty(2)
+    mat = np.empty((n + m, n + m))
+    for k in range(2):
+        ad = ad_own if k == 0 else ad_old
+        bd = np.ascontiguousarray(bd_own if k == 0 else bd_old)
+        axx = ad + bd @ f
+        axz = bd @ fz
+        mat[:n, :n] = axx
+        mat[:n, n:] = axz
+        for i in range(m):
+            for j in range(n):
+                mat[n + i, j] = -dt * axx[tracked[i], j]
+            for j in range(m):
+                mat[n + i, n + j] = (1.0 if i == j else 0.0) - dt * axz[tracked[i], j]
+        out[k] = np.max(np.abs(np.linalg.eigvals(mat.astype(np.complex128))))
+    return out[0], out[1]
+
+
 step = interruptible(_step)
 forget = interruptible(_forget)
 monitor = interruptible(_monitor)
+loop_radii = interruptible(_loop_radii)
 
 
 def warm_up() -> None:
@@ -224,3 +253,5 @@ def warm_up() -> None:
         _forget(x, P, nx, 0.99, np.eye(n - nx), np.zeros(n - nx))
     _monitor(np.zeros(5), np.array([0, 0, 0, 1, 1]), np.zeros(5), np.zeros(5), np.zeros(5), np.zeros(5),
              np.zeros(2), 0.0, np.ones(11), 1.0)
+    a, b, f = np.eye(8), np.zeros((8, 3)), np.zeros((3, 8))
+    _loop_radii(a, b, a, b, f, np.zeros((3, 3)), np.array([0, 3, 4]), 0.01)

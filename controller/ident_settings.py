@@ -122,7 +122,9 @@ class IdentificationSettings:
     guard_max_real_s_1_s: the guard's closed-loop bound on Re s (1/s; model_guard says why 0.003).
     skip_check_fraction: the guard skips its closed-loop check (3.6 ms CPU: 12 LQ solves) when no
         derivative moved more than this fraction of its intact value from the last set that passed it.
-    prior_box_sd: the guard rejects an estimate farther than this many prior sd from the intact value.
+    prior_box_sd, airframe_box_sd: the guard rejects a control derivative (model_guard.CONTROL_DERIVATIVES)
+        farther than prior_box_sd prior sd from its intact value, an airframe derivative farther than
+        airframe_box_sd (model_guard's docstring says why 4 and 5).
     adapt_after_detection: a channel's estimates go to the guard only once its failure detector has
         fired (identify what changed). Why: on JSBSim the reduced model is not exact, and a channel the
         maneuver does not excite drifts on that mismatch (measured, alpha pulse: the lateral rows' C_l_p
@@ -159,6 +161,7 @@ class IdentificationSettings:
     sign_sd: float = 3.0
     dead_fraction: float = 0.05
     prior_box_sd: float = 4.0
+    airframe_box_sd: float = 5.0
     adapt_after_detection: bool = True
     min_excited: float = 0.75
     significant_sd: float = 4.0
@@ -175,6 +178,8 @@ class IdentificationSettings:
             raise ValueError("prior standard deviations must be > 0")
         if min(self.noise_sd) <= 0:
             raise ValueError("noise_sd must be > 0")
+        if self.prior_box_sd <= 0 or self.airframe_box_sd <= 0:
+            raise ValueError("prior_box_sd and airframe_box_sd must be > 0")
         if min(self.update_every_steps, self.detector_window_steps, self.solve_every_steps) < 1:
             raise ValueError("update_every_steps, solve_every_steps and detector_window_steps must be >= 1")
 

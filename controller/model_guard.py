@@ -6,11 +6,17 @@ channel (lateral: the P, R, beta rows' 14 derivatives; pitch: the Q, Z rows' 6),
 failure detector has fired (``adapt_after_detection``): the candidate is the last accepted set with
 the channel's derivatives replaced (the intercepts stay the prior's). The guard accepts it only if
 
-1. plausibility: every derivative lies within ``prior_box_sd`` (4) prior standard deviations of
-   its intact value (prior sd 50 %: within -100 % .. +300 %; a surface failure removes effectiveness,
-   it does not multiply it). Measured why: with light turbulence and sensor noise an early estimate
+1. plausibility: every control derivative (the surfaces' moments and forces, :data:`CONTROL_DERIVATIVES`)
+   lies within ``prior_box_sd`` (4) prior standard deviations of its intact value (prior sd 50 %: within
+   -100 % .. +300 %; a surface failure removes effectiveness, it does not multiply it), every airframe
+   derivative within ``airframe_box_sd`` (5: -150 % .. +350 %; no surface failure changes it, but the
+   reduced model's own error does). Measured why: with light turbulence and sensor noise an early estimate
    put C_y_beta at -3.6 (intact -0.36) and C_y_r at -1.5 (intact 0.006); the law built on it rolled
-   the aircraft 23 deg past its target;
+   the aircraft 23 deg past its target. Why 5 for the airframe: JSBSim's pitch stiffness above its Cm
+   kink is -1.247 1/s^2 against the secant's -0.497 (3.0 prior sd; docs/decisions.md), and on the noise-free
+   alpha pulse the filter error's C_m_alpha settles at -1.5 .. -1.68 (4.8 sd), which 4 sd refused; the
+   least squares' turbulence-biased C_m_alpha the box is there to stop lay at -2.1 .. -6.4 (6.6-23 sd;
+   study/box_rejections.py over the identification study);
 2. sign: no physically signed derivative (the control powers, the damping and static-stability
    terms of :data:`SIGNED`, each with the sign of its intact value) lies on the wrong side of zero
    by more than ``sign_sd`` standard deviations and more than ``dead_fraction`` (5 %) of its intact
@@ -48,7 +54,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from aircraft.derivatives import DerivativeSet
-from controller import design_kernel
+from controller import design_kernel, ident_kernel
 from controller.analysis import MARGINAL, first_move_gains
 from controller.design_model import N_XI
 from controller.ident_ekf import FilterErrorIdentifier
@@ -61,6 +67,9 @@ from controller.lq import TRACKED_ROWS, HorizonLQ
 SIGNED_CONTROLS = ("c_l_da", "c_l_dr", "c_n_dr", "c_y_dr", "c_m_de", "c_z_de")
 SIGNED_AIRFRAME = ("c_l_p", "c_n_r", "c_m_q", "c_n_beta", "c_l_beta", "c_y_beta", "c_z_alpha")
 SIGNED = SIGNED_CONTROLS + SIGNED_AIRFRAME
+#: the surfaces' moments and forces (a surface failure scales them): the plausibility box of prior_box_sd
+CONTROL_DERIVATIVES = tuple(n for n in DERIVATIVES if n.endswith(("_da", "_de", "_dr")))
+_TRACKED = np.array(TRACKED_ROWS)
 
 
 def loop_matrix(f: np.ndarray, fz: np.ndarray, plant, dt_s: float) -> np.ndarray:
@@ -134,8 +143,10 @@ class IdentifiedModel:
         self.ctl_settings = settings
         self.cfg = ident or IdentificationSettings()
         self.estimator = make_estimator(prior, settings.dt_s, self.cfg)
+        ident_kernel.warm_up()  # the guard's loop_radii too, whichever estimator (compiled once, then numba's cache)
         self._radius_bound = max(1.0 + MARGINAL, math.exp(self.cfg.guard_max_real_s_1_s * settings.dt_s))
         self.accepted_set = prior
+        self._provenance = dataclasses.replace(prior.provenance, method="on-line identification (controller.identification)")
         self._tau_s = np.asarray(settings.actuator_tau_s, dtype=float)
         self._accepted_packed = (None, None)  # (set, design_kernel.pack(set)) of the last accepted set
         self.checked_set = prior  # the last set that passed the closed-loop check
@@ -159,10 +170,11 @@ class IdentifiedModel:
         projected = []
         for name in names:
             v0 = getattr(self.prior, name)
-            bound = self.cfg.prior_box_sd * max(self.cfg.prior_sd_fraction * abs(v0), self.cfg.prior_sd_floor)
+            box = self.cfg.prior_box_sd if name in CONTROL_DERIVATIVES else self.cfg.airframe_box_sd
+            bound = box * max(self.cfg.prior_sd_fraction * abs(v0), self.cfg.prior_sd_floor)
             if abs(fed[name] - v0) > bound:
                 return None, GuardDecision(False, f"{channel}: implausible: {name} = {fed[name]:.4g}, more than "
-                                                  f"{self.cfg.prior_box_sd:g} prior sd from the intact {v0:.4g}")
+                                                  f"{box:g} prior sd from the intact {v0:.4g}")
         for name in SIGNED:
             if name not in fed or name in held:
                 continue
@@ -177,8 +189,7 @@ class IdentifiedModel:
                                                       f"intact {getattr(self.prior, name):.4g}")
                 fed[name] = 0.0
                 projected.append(name)
-        prov = dataclasses.replace(self.prior.provenance, method="on-line identification (controller.identification)")
-        cand = dataclasses.replace(start, provenance=prov, **fed)
+        cand = dataclasses.replace(start, provenance=self._provenance, **fed)
         return cand, GuardDecision(True, "accepted", tuple(projected), held)
 
     def closed_loop_check(self, cand: DerivativeSet, state, roll_stick: bool) -> str:
@@ -192,8 +203,8 @@ class IdentifiedModel:
         if self._accepted_packed[0] is not self.accepted_set:
             self._accepted_packed = (self.accepted_set, design_kernel.pack(self.accepted_set))
         _, old_model = design_kernel.design_model_at(self._accepted_packed[1], x, th, ph, self._tau_s, s.dt_s)
-        for label, plant in (("own model", model), ("last accepted model", old_model)):
-            radius = float(np.max(np.abs(np.linalg.eigvals(loop_matrix(f, fz, plant, s.dt_s)))))
+        radii = ident_kernel.loop_radii(model.ad, model.bd, old_model.ad, old_model.bd, f, fz, _TRACKED, s.dt_s)
+        for label, radius in zip(("own model", "last accepted model"), radii):
             if radius > self._radius_bound:
                 return (f"closed loop: unstable around its {label} (spectral radius {radius:.6f}, "
                         f"max Re s {math.log(radius) / s.dt_s:.4f} 1/s)")

@@ -16,6 +16,7 @@ median step 18.8x slower: the processes' OpenBLAS threads competed for the cores
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import functools
 import json
@@ -183,6 +184,37 @@ def print_terminal_cost(repeats: int) -> dict:
     for key, what in (("lq", "DARE terminal weight + horizon"), ("total", "whole step")):
         print(f"{key:12s} " + " ".join(f"{x:10.3f}" for x in stats[key]) + f"   <- {what}")
     return stats
+
+
+def _load() -> str:
+    return " ".join(f"{x:.2f}" for x in os.getloadavg())
+
+
+@contextlib.contextmanager
+def busy_cores(n: int):
+    """``n`` other processes each spinning a pure-Python busy loop for the duration of the block (the
+    real-time condition of issue 24's budget: the other core busy), stopped by their own pids after."""
+    procs = [subprocess.Popen([sys.executable, "-c", "while True: pass"]) for _ in range(n)]
+    try:
+        time.sleep(0.2)  # every loop is spinning
+        print(f"busy loops beside the measurement: pids {', '.join(str(p.pid) for p in procs)}; load average {_load()}")
+        yield procs
+    finally:
+        for p in procs:
+            p.kill()
+            p.wait()
+
+
+def run_identification(repeats: int, busy: int = 0) -> dict:
+    """Only the identified block (``vvroll bench --identification``), with ``busy`` busy loops beside it."""
+    cpu = platform.processor() or platform.machine()
+    print(f"vvroll bench --identification: vv-roll-rudder-failure on the truth model ({cpu}, {os.cpu_count()} CPUs, "
+          f"python {platform.python_version()}; BLAS: {blas_description()}); load average {_load()}")
+    measure(1, failure_knowledge="identified")  # set-up and compiled kernels warm, as in a campaign worker
+    with busy_cores(busy) if busy else contextlib.nullcontext():
+        out = print_identification(repeats)
+    print(f"load average at the end {_load()}")
+    return out
 
 
 def run_companion(repeats: int) -> None:

@@ -9,7 +9,10 @@ from harness.cli import main
 
 @pytest.mark.parametrize("argv", [["bench", "--concurrent", "1"], ["bench", "--concurrent", "0"],
                                   ["bench", "--steps-repeat", "0"], ["bench", "--concurrent", "two"],
-                                  ["bench", "--plants", "--concurrent", "2"], ["bench", "--plants", "--steps-repeat", "0"]])
+                                  ["bench", "--plants", "--concurrent", "2"], ["bench", "--plants", "--steps-repeat", "0"],
+                                  ["bench", "--identification", "--busy", "0"], ["bench", "--busy", "1"],
+                                  ["bench", "--identification", "--concurrent", "2"], ["bench", "--plants", "--busy", "1"],
+                                  ["bench", "--identification", "--busy", "one"]])
 def test_bench_bad_flags_exit_2_one_line(argv, capsys):
     assert main(argv) == 2
     err = capsys.readouterr().err.strip()
@@ -83,3 +86,24 @@ def test_identified_bench_times_estimator_plus_guard_every_step():
     assert len(samples["ident_guard"]) == len(samples["ident_guard_cpu"]) == len(samples["total"]) == stats["steps"]
     assert 0 < stats["guard_steps"] < stats["steps"]
     assert all(v >= 0.0 for v in samples["ident_guard_cpu"])
+
+
+def test_busy_cores_spin_for_the_block_and_stop_after(capsys):
+    """vvroll bench --busy N: N processes spinning beside the measurement (using CPU while the block runs), all
+    stopped at its end, their pids and the load printed."""
+    import os
+    import time
+    from pathlib import Path
+
+    def cpu_s(pid):  # utime + stime of /proc/<pid>/stat (fields 14, 15), in seconds
+        fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+        return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+    with bench.busy_cores(1) as procs:
+        assert len(procs) == 1 and procs[0].poll() is None
+        cpu0 = cpu_s(procs[0].pid)
+        time.sleep(0.5)
+        assert cpu_s(procs[0].pid) - cpu0 > 0.05
+    assert procs[0].poll() is not None
+    out = capsys.readouterr().out
+    assert f"pids {procs[0].pid}" in out and "load average" in out

@@ -57,6 +57,35 @@ def test_kernel_equals_the_numpy_reference(derivatives):
         np.testing.assert_allclose(p2, flt.cov, rtol=1e-9, atol=1e-12 * np.abs(p2).max())
 
 
+def test_estimate_snapshot_is_the_filters_moments(derivatives):
+    """estimate() (gathered by index for speed) holds exactly each parameter's filter mean, the square root of
+    its variance, and controller.ident_settings.excitation_from_cov's excitation and information per row,
+    computed from the channels' covariances directly (after random updates, so every block is full)."""
+    from controller.ident_settings import CHANNEL_ROWS, ROWS, excitation_from_cov
+    est = FilterErrorIdentifier(derivatives, DT_S, IdentificationSettings())
+    rng = np.random.default_rng(5)
+    for flt in est.filters.values():
+        flt.start(rng.normal(0.0, 0.01, len(flt.meas_sd)))
+        a = rng.normal(size=(flt.n, flt.n))
+        flt.cov = np.ascontiguousarray(0.5 * flt.cov + 1e-3 * (a @ a.T) / flt.n * np.outer(np.sqrt(np.diag(flt.cov)),
+                                                                                           np.sqrt(np.diag(flt.cov))))
+        flt.x = flt.x + 0.1 * rng.normal(size=flt.n) * np.abs(flt.x)
+    got = est.estimate()
+    covs = {}
+    for ch, rows in CHANNEL_ROWS.items():
+        flt, k = est.filters[ch], est.filters[ch].n_x
+        for row in rows:
+            n = len(ROWS[row])
+            covs[row] = flt.cov[k:k + n, k:k + n]
+            for j, name in enumerate(ROWS[row]):
+                assert got.values[name] == flt.x[k + j]
+                assert got.sd[name] == math.sqrt(max(flt.cov[k + j, k + j], 0.0))
+            k += n
+    excited, bits = excitation_from_cov(covs, est.prior_var_rows)
+    assert got.excited == excited
+    assert got.info_bits == pytest.approx(bits, rel=1e-12) and all(b > 0.1 for b in bits.values())
+
+
 def test_jacobian_is_the_model_derivative(derivatives):
     """f_jac's analytic Jacobian against central differences of its own x_dot (both channels)."""
     est = FilterErrorIdentifier(derivatives, DT_S, IdentificationSettings())
@@ -177,6 +206,42 @@ def test_guard_loop_matrix_is_the_analysis_closed_loop(derivatives, trim, deriva
     model = discretize(lin, s.actuator_tau_s, s.dt_s)
     f, fz = first_move_gains(HorizonLQ(s), model, lin, True)
     np.testing.assert_array_equal(loop_matrix(f, fz, model, s.dt_s), closed_loop_matrix(f, fz, model, s.dt_s))
+
+
+def test_guard_compiled_spectral_radii_are_the_closed_loop_eigenvalues(derivatives, trim, derivatives_for):
+    """The guard's compiled check (ident_kernel.loop_radii) gives the spectral radius of
+    controller.analysis.closed_loop_matrix's eigenvalues around each of two plants, to 1e-13: the law designed
+    on the intact set around its own model and around the half-rudder model, then on random matrices; and a
+    law that destabilizes a plant shows a radius above 1."""
+    from controller import ident_kernel
+    from controller.analysis import closed_loop_matrix, first_move_gains
+    from controller.design_model import discretize
+    from controller.linearization import linearize
+    from controller.lq import HorizonLQ
+    from controller.model_guard import _TRACKED
+    from controller.settings import ControllerSettings
+    state = TruthModelPlant(derivatives_for).reset(trim)
+    s = ControllerSettings()
+    x = np.array(state.fast_state)
+    lin = linearize(derivatives, x, state.theta_stab_rad, state.phi_stab_rad)
+    model = discretize(lin, s.actuator_tau_s, s.dt_s)
+    damaged = discretize(linearize(derivatives_for(INTACT.with_surface("rudder", 0.5)), x, state.theta_stab_rad,
+                                   state.phi_stab_rad), s.actuator_tau_s, s.dt_s)
+    f, fz = first_move_gains(HorizonLQ(s), model, lin, True)
+    cases = [(model, damaged, f, fz)]
+    rng = np.random.default_rng(3)
+    for _ in range(50):
+        a = [type(model)(ad=np.eye(8) + 0.05 * rng.standard_normal((8, 8)), bd=0.05 * rng.standard_normal((8, 3)),
+                         cd=model.cd, dt_s=s.dt_s) for _ in range(2)]
+        cases.append((a[0], a[1], rng.standard_normal((3, 8)), rng.standard_normal((3, 3))))
+    above = 0
+    for own, old, ff, ffz in cases:
+        got = ident_kernel.loop_radii(own.ad, own.bd, old.ad, old.bd, ff, ffz, _TRACKED, s.dt_s)
+        for plant, r in zip((own, old), got):
+            want = np.max(np.abs(np.linalg.eigvals(closed_loop_matrix(ff, ffz, plant, s.dt_s))))
+            assert abs(r - want) <= 1e-13 * want, (r, want)
+            above += r > 1.0
+    assert above > 0  # the random laws include unstable loops: the check is not vacuous
 
 
 def test_filter_error_detects_and_identifies_a_dead_rudder_in_turbulence():

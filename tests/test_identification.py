@@ -123,6 +123,25 @@ def test_guard_rejects_a_sign_flip_and_a_destabilizing_set(derivatives, trim, de
     assert model.accepted_set.c_n_dr == 0.0 and model.accepted_set.c_l_dr == 0.0
 
 
+def test_guard_plausibility_box_is_wider_for_the_airframe_than_for_the_controls(derivatives):
+    """The plausibility box: an airframe derivative within 5 prior sd of its intact value is offered (JSBSim's
+    stiffer pitch: the filter's C_m_alpha at 3.3x the secant's), beyond it refused; a control power beyond
+    4 prior sd refused (a failure removes effectiveness, it does not multiply it)."""
+    from controller.settings import ControllerSettings as CS
+    settings = CS(failure_knowledge="identified")
+    model = IdentifiedModel(derivatives, HorizonLQ(settings), settings)
+    values = {n: getattr(derivatives, n) for n in DERIVATIVES}
+    sd = {n: 0.01 * abs(v) + 1e-6 for n, v in values.items()}
+    cma, cmde = derivatives.c_m_alpha, derivatives.c_m_de
+    cand, d = model.candidate(dict(values, c_m_alpha=3.3 * cma), sd, "pitch")   # 4.6 prior sd
+    assert d.accepted and cand.c_m_alpha == 3.3 * cma
+    cand, d = model.candidate(dict(values, c_m_alpha=3.6 * cma), sd, "pitch")   # 5.2 prior sd
+    assert cand is None and d.reason.startswith("pitch: implausible: c_m_alpha") and "more than 5 prior sd" in d.reason
+    cand, d = model.candidate(dict(values, c_m_de=3.2 * cmde), sd, "pitch")     # a control power at 4.4 prior sd
+    assert cand is None and d.reason.startswith("pitch: implausible: c_m_de") and "more than 4 prior sd" in d.reason
+    assert model.candidate(dict(values, c_m_de=2.9 * cmde), sd, "pitch")[1].accepted  # 3.8 prior sd
+
+
 def test_identified_mode_round_trips_and_bad_mode_is_rejected(tmp_path, capsys):
     s = scenario.resolve("vv-roll-rudder-loss-unknown")
     raw = scenario.to_raw(s)

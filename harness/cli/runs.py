@@ -103,12 +103,21 @@ def cmd_bench(args) -> int:
     if args.steps_repeat < 1:
         raise UserError(f"bench: --steps-repeat must be >= 1, got {args.steps_repeat}")
     if args.plants:
-        if args.concurrent is not None or args.companion:
-            raise UserError("bench: --plants measures in this process alone; it takes no --concurrent")
+        if args.concurrent is not None or args.companion or args.identification or args.busy is not None:
+            raise UserError("bench: --plants measures in this process alone; it takes no --concurrent, "
+                            "--identification or --busy")
         from harness import plant_bench
         plant_bench.print_table(plant_bench.measure(args.steps_repeat))
         return 0
-    if args.companion:
+    if args.busy is not None and args.busy < 1:
+        raise UserError(f"bench: --busy must be >= 1 (busy-loop processes beside the measurement), got {args.busy}")
+    if (args.busy is not None or args.identification) and (args.concurrent is not None or args.companion):
+        raise UserError("bench: --identification/--busy measure in this process; they take no --concurrent")
+    if args.identification or args.busy is not None:
+        if not args.identification:
+            raise UserError("bench: --busy goes with --identification (the estimator + guard block)")
+        bench.run_identification(args.steps_repeat, args.busy or 0)
+    elif args.companion:
         bench.run_companion(args.steps_repeat)
     elif args.concurrent is None:
         bench.run_bench(args.steps_repeat)
@@ -141,5 +150,9 @@ def register(sub) -> None:
     p.add_argument("--plants", action="store_true",
                    help="instead: CPU of our two plants (plant step, campaign run) against JSBSim's stock f16 "
                         "flying 2000 steps, side by side; --steps-repeat rounds (median)")
+    p.add_argument("--identification", action="store_true",
+                   help="only the failure_knowledge = identified block: estimator + guard per step, per estimator")
+    p.add_argument("--busy", type=int, default=None, metavar="N",
+                   help="with --identification: N busy-loop processes beside the measurement (the other core busy)")
     p.add_argument("--companion", action="store_true", help=argparse.SUPPRESS)  # started by --concurrent
     p.set_defaults(func=cmd_bench)
