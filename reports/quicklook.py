@@ -74,7 +74,15 @@ def image_format(out: Path) -> str:
 
 def resolve_signals(spec: str | None, columns) -> list[tuple[str, str, str | None]]:
     """[(column, axis label, reference column or None)] for a comma-separated signal list."""
-    names = [n.strip() for n in spec.split(",")] if spec else list(DEFAULT_SIGNALS)
+    if spec is None:
+        names = list(DEFAULT_SIGNALS)
+    else:
+        names = [n.strip() for n in spec.split(",")]
+        if not any(names):
+            raise PlotInputError("--signals: expected at least one signal name (leave --signals out for the "
+                                 f"defaults {','.join(DEFAULT_SIGNALS)})")
+        if not all(names):
+            raise PlotInputError(f"--signals: an empty name in {spec!r} (names are separated by single commas)")
     out = []
     for n in names:
         if n in SIGNALS:

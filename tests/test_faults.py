@@ -608,7 +608,9 @@ def test_plot_refuses_a_damaged_folder_as_the_report_does(case, good_run, tmp_pa
 @pytest.mark.parametrize("argv,expect", [
     (["--out", "x.xyz"], "unknown image format '.xyz'; expected one of"), (["--out", "plot"], "no image format suffix"),
     (["--signals", ",".join(["phi"] * 1000)], "1,000 signals; at most 16 panels"),
-    (["--signals", "phi,nope"], "unknown signal 'nope'")])
+    (["--signals", "phi,nope"], "unknown signal 'nope'"),
+    (["--signals", ""], "expected at least one signal name"), (["--signals", " , "], "expected at least one signal name"),
+    (["--signals", "phi,,p"], "an empty name in 'phi,,p'")])
 def test_plot_refuses_bad_flags_at_once(argv, expect, good_run, tmp_path, capsys):
     argv = [a if a not in ("x.xyz", "plot") else str(tmp_path / a) for a in argv]
     t0 = time.monotonic()
