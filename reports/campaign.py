@@ -225,7 +225,8 @@ def definition_section(camp: dict) -> Section:
         rows.append([k, str(info.get("versions", {}).get(k, "unknown"))])
     rows += [["engine", str(info.get("scheduler", ""))], ["started / finished",
              f"{info.get('started', '')} / {info.get('finished', '')}"],
-             ["status", f"{info.get('status')} ({info.get('flown', '?')} flown, {info.get('skipped', 0)} resumed)"]]
+             ["status", f"{info.get('status')} ({info.get('flown', '?')} flown, {info.get('skipped', 0)} resumed)"
+              + (f"; table {info['table']}" if str(info.get("table", "merged")).startswith("not merged") else "")]]
     return Section("Campaign definition and provenance", [Table(["", ""], rows)])
 
 

@@ -724,6 +724,34 @@ def test_a_full_disk_keeps_every_written_row_says_so_and_resume_completes(tmp_pa
     assert len(store.read_frame(out)) == 2
 
 
+def test_a_final_merge_on_a_full_disk_says_the_table_was_not_merged_and_resume_merges(tmp_path, monkeypatch, capsys):
+    """Every row flown, but rows.parquet cannot be written: exit 2 in one line, campaign.json says the
+    flying completed and the table was not merged; the rows are read from their parts; --resume merges."""
+    import errno
+
+    from harness import rundir
+    p = _write(tmp_path, FOUR.replace('"controller.weights.q_alpha" = [10.0, 20.0]', '"controller.weights.q_alpha" = [10.0]'))
+    out = tmp_path / "out"
+    real = rundir.write_atomic
+
+    def full(path, data, **kw):
+        if path.name == store.TABLE:
+            raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC), str(path))
+        return real(path, data, **kw)
+
+    monkeypatch.setattr(rundir, "write_atomic", full)
+    assert main(["campaign", str(p), "--out", str(out), "--workers", "1"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err[-1].startswith("error: cannot merge the campaign table:") and "No space left" in err[-1], err
+    info = json.loads((out / "campaign.json").read_text())
+    assert info["status"] == "completed" and info["table"].startswith("not merged: cannot merge the campaign table")
+    assert not (out / store.TABLE).exists() and len(store.read_frame(out)) == 2
+    monkeypatch.setattr(rundir, "write_atomic", real)
+    assert main(["campaign", str(p), "--out", str(out), "--workers", "1", "--resume"]) == 0
+    info = json.loads((out / "campaign.json").read_text())
+    assert info["table"] == "merged" and (out / store.TABLE).exists() and len(store.read_frame(out)) == 2
+
+
 def test_sigkill_of_the_parent_loses_no_finished_row_and_resume_completes(tmp_path):
     """Every row is on disk as soon as the parent has it: after SIGKILL (no chance to merge or write
     campaign.json) the folder holds every row received, campaign.json says running, the lock went

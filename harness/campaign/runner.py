@@ -12,7 +12,9 @@ process, however it ends), a folder or subfolder holding a symbolic link is refu
 followed, campaign.json and campaign.toml are written whole (a temporary file renamed; the end
 status rewritten in place if the disk is too full for a copy). campaign.json's ``status`` says
 what happened: "running" (while it runs, or if the process was killed), "completed",
-"interrupted", "failed: engine did not start: ...", "failed: cannot write ...", "failed: ...".
+"interrupted", "failed: engine did not start: ...", "failed: cannot write ...", "failed: ...";
+its ``table`` says whether the rows were merged into rows.parquet at the end ("merged", "no rows", or
+"not merged: ..." when the disk was too full for it: the flying completed, the rows stay in their parts).
 
 What a folder may hold when a campaign starts (checked under the lock, before anything is
 written): nothing, or a campaign's files. Rows need campaign.json (rows without it cannot be told
@@ -256,7 +258,9 @@ def _run_locked(c, out, workers, scheduler, resume, keep_histories, progress) ->
             except rundir.OutputError as exc:  # a full disk: the parts stay, readers read them
                 merge_error = exc
             info.update(status=status, finished=_now(), wall_s=time.perf_counter() - started,
-                        flown=counts["flown"], skipped=counts["skipped"], search_result=result or None)
+                        flown=counts["flown"], skipped=counts["skipped"], search_result=result or None,
+                        table=(f"not merged: {merge_error} (readers read the parts; `--resume` merges them)"
+                               if merge_error is not None else "merged" if table_path else "no rows"))
             _write_info(info_path, info, end=True)
         if status == "interrupted":
             n = store.read_table(out).num_rows
