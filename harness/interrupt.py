@@ -69,6 +69,19 @@ def deferred():
         raise Interrupted(name)
 
 
+def in_chain(exc: BaseException) -> Interrupted | None:
+    """The handled signal behind ``exc``, if any: a signal raised inside a call that turns it into
+    another exception (a compiled function returning with it set gives "SystemError: ... returned a
+    result with an exception set", the signal as its cause) is that signal, not a crash."""
+    seen = set()
+    while exc is not None and id(exc) not in seen:
+        if isinstance(exc, Interrupted):
+            return exc
+        seen.add(id(exc))
+        exc = exc.__cause__ or exc.__context__
+    return None
+
+
 def received() -> str | None:
     """The name of the last handled signal, or None: an ImportError raised while a module was being
     imported when the signal came (numpy turns the KeyboardInterrupt into one) is that signal."""

@@ -336,18 +336,20 @@ def _loop(flight: _Flight, writer, progress):
         status, message = "diverged", f"diverged at t={exc.t_s:.3f} s: {exc.reason}"
     except LimiterError as exc:
         status, message = "error", f"limiter error: {exc}"
-    except laws.LawError as exc:  # the law raised or returned something unusable: its message says which
-        status, message = "error", str(exc)
-        record.info["traceback"] = traceback.format_exc()
     except KeyboardInterrupt as exc:
         status, message = "interrupted", f"interrupted ({exc or 'SIGINT'}) at t={k * DT_S:.2f} s"
-    except OSError as exc:  # an output that cannot be written (full disk): stop, say so
-        write_error = exc
-        status, message = "error", f"output not written at t={k * DT_S:.2f} s: {rundir.describe_os_error(exc)}"
-    except Exception as exc:  # a crash in the law or a plant: keep the data, say where
-        status = "error"
-        message = f"crashed at t={k * DT_S:.2f} s: {type(exc).__name__}: {exc}"
-        record.info["traceback"] = traceback.format_exc()
+    except Exception as exc:
+        if (signal_exc := interrupt.in_chain(exc)) is not None:  # a signal inside a compiled call or a law
+            status, message = "interrupted", f"interrupted ({signal_exc}) at t={k * DT_S:.2f} s"
+        elif isinstance(exc, laws.LawError):  # the law raised or returned something unusable: its message says which
+            status, message = "error", str(exc)
+            record.info["traceback"] = traceback.format_exc()
+        elif isinstance(exc, OSError):  # an output that cannot be written (full disk): stop, say so
+            write_error = exc
+            status, message = "error", f"output not written at t={k * DT_S:.2f} s: {rundir.describe_os_error(exc)}"
+        else:  # a crash in the law or a plant: keep the data, say where
+            status, message = "error", f"crashed at t={k * DT_S:.2f} s: {type(exc).__name__}: {exc}"
+            record.info["traceback"] = traceback.format_exc()
     if hq_models is not None:  # run.json: whose command models the HQ columns hold
         record.info["law"]["hq_models"] = "harness" if hq_by_harness else "law"
     return k, write_error, status, message

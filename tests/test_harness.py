@@ -242,6 +242,32 @@ def test_a_crash_mid_run_keeps_the_data_and_says_where(tmp_path, monkeypatch):
     assert "crashed at t=0.50 s" in text and "(error)" in text and pdf.exists()
 
 
+def test_a_signal_inside_a_compiled_call_is_an_interruption_not_a_crash(tmp_path, monkeypatch):
+    """A handled signal raised while a compiled (numba) function returns comes out as "SystemError:
+    ... returned a result with an exception set" with the signal as its cause (seen under Ctrl-C in
+    validate): the run is "interrupted", as for the signal itself, not "error"."""
+    import controller.law as law_module
+    from harness import interrupt
+    real_step = law_module.RecedingHorizonController.step
+
+    def interrupted_step(self, state, pilot):
+        if state.t_s >= 0.3 - 1e-9:
+            try:
+                raise interrupt.Interrupted("SIGTERM")
+            except interrupt.Interrupted as exc:
+                raise SystemError("CPUDispatcher(<function sweeps>) returned a result with an exception set") from exc
+        return real_step(self, state, pilot)
+
+    monkeypatch.setattr(law_module.RecedingHorizonController, "step", interrupted_step)
+    s = dataclasses.replace(scenario.resolve("alpha-pulse"), duration_s=1.0)
+    with pytest.raises(KeyboardInterrupt, match=r"^interrupted \(SIGTERM\) at t=0\.30 s$"):
+        run_scenario(s, "truth", tmp_path / "run")
+    info = json.loads((tmp_path / "run" / "run.json").read_text())
+    assert info["status"] == "interrupted" and "traceback" not in info
+    assert len(metrics.read_history(tmp_path / "run")) == 30
+    assert interrupt.in_chain(ValueError("x")) is None
+
+
 def test_a_dead_workers_run_is_recorded_as_error(tmp_path):
     from harness.cli.validate import _record_lost_run
     (tmp_path / "run.json").write_text(json.dumps({"status": "running", "plant": "jsbsim"}))
