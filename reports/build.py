@@ -28,6 +28,7 @@ reports.render.render_document.
 from __future__ import annotations
 
 import datetime as dt
+import gc
 from pathlib import Path
 
 from reports import figures, front, pool, sections, verdicts
@@ -73,7 +74,12 @@ def build_document(runs: list[dict], generated: str, workers: int = 1) -> Docume
     state = {"runs": runs, "plants": plants,
              "by_name": {name: [c for c in cases if c["scenario"] == name] for name in scen_names}}
     keys = [("scenario", name) for name in scen_names] + [("extensions", None)]
-    drawn = dict(zip(keys, pool.run_ordered(_draw, keys, state, workers, cost=lambda k: _draw_cost(state, k))))
+    gc.collect()  # the loaded runs (~130,000 objects) out of the collector's way while the figures are drawn:
+    gc.freeze()  # each figure's collections (and the forked workers', which inherit the heap) skip them (~9 % CPU)
+    try:
+        drawn = dict(zip(keys, pool.run_ordered(_draw, keys, state, workers, cost=lambda k: _draw_cost(state, k))))
+    finally:
+        gc.unfreeze()
     body = Section("Scenarios", ["One page per scenario: its key figures, each marked with the verdicts judged on "
                                  "what it draws (paper runs: the paper's figure numbers and reference lines), then "
                                  "its verdicts (rows passing on every plant folded), plant agreement, and comparisons "

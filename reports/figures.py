@@ -215,7 +215,8 @@ def margins_figure(runs: list[dict], by_case: bool, name: str, all_runs: list[di
                     refs=(Ref(f"criterion {pm_thr:g} deg (MIL-F-9490D)", pm_thr),)),
               Panel("multi-loop disk gain margin (dB)", ("disk_gm_multi_db", "all 3 loops at once"),
                     refs=(Ref(f"{gm_thr:g} dB", gm_thr),))]
-    fig = plots.overlay(series, panels, f"{name}: frozen-time stability margins at the actuator commands")
+    fig = plots.overlay(series, panels, f"{name}: frozen-time stability margins at the actuator commands",
+                        reuse=True)
     return _figure(fig, "Frozen-time disk margins every 0.1 s, the loop broken at the elevator, aileron and rudder "
                    "commands (controller.margins): the least of the three loops broken one at a time (the others "
                    "closed), as disk_gain_margin and disk_phase_margin judge it, and all three perturbed at once. Each "
@@ -250,15 +251,14 @@ def diff_series(a, b, col: str) -> tuple[np.ndarray, np.ndarray]:
 
 
 def difference_figure(truth: dict, jsb: dict, title: str):
-    """JSBSim - truth of the six channels, two columns of three panels, at the printed size of the others."""
-    from matplotlib.figure import Figure
+    """JSBSim - truth of the six channels, two columns of three panels, at the printed size of the others
+    (this process's figure of that layout, plots.reused_axes: encode it before the next call)."""
     import matplotlib
     width, panel = plots.FIG_WIDTH_IN, 0.8
     height = plots.TITLE_IN + 0.1 + 3 * panel + 2 * 0.12 + plots.BOTTOM_IN
     with matplotlib.rc_context(plots.COMPACT_FONTS):
-        fig = Figure(figsize=(width, height))
-        plots.AggCanvas(fig)
-        axes = fig.subplots(3, 2, sharex=True).ravel()
+        fig, axes = plots.reused_axes(("difference", width), lambda: plots.new_axes(3, 2, width))
+        fig.set_size_inches(width, height)
         for ax, (col, label) in zip(axes, DIFF_CHANNELS):
             t, d = diff_series(truth["df"], jsb["df"], col)
             ax.plot(t, d, color="k", lw=0.9)
@@ -338,7 +338,7 @@ def scenario_figures(runs: list[dict], by_case: bool) -> list[document.Figure]:
         title, _, detail = caption.partition(": ")
         panels = _with_targets(panels, targets)
         drawn |= {p.signal[0] for p in panels}
-        fig = plots.overlay(series, panels, f"{name}: {title}")
+        fig = plots.overlay(series, panels, f"{name}: {title}", reuse=True)
         key = fig_no in key_numbers
         if paper:
             out.append(_figure(fig, f"{PAPER_CAPTIONS[fig_no]}: {detail}. Thin dashed lines: the paper's thresholds "
@@ -352,23 +352,25 @@ def scenario_figures(runs: list[dict], by_case: bool) -> list[document.Figure]:
              if sig not in drawn and sig in TARGET_PANELS]
     if extra:
         panels = _with_targets(extra, targets)
-        fig = plots.overlay(series, panels, f"{name}: judged targets")
+        fig = plots.overlay(series, panels, f"{name}: judged targets", reuse=True)
         out.append(_figure(fig, "Judged targets on signals not drawn above (holds of the channels not commanded): "
                            "the bands the criteria judged.", _drawn_signals(panels)))
     eps = [Panel(r"$\epsilon_P$ (rad/s)", ("eps_p", r"$\epsilon_P$")),
            Panel(r"$\epsilon_\alpha$ (deg)", ("eps_alpha", r"$\epsilon_\alpha$"), scale=DEG),
            Panel(r"$\epsilon_\beta$ (deg)", ("eps_beta", r"$\epsilon_\beta$"), scale=DEG)]
-    out.append(_figure(plots.overlay(series, eps, f"{name}: LP relaxation"),
-                       "LP relaxation ε of the three references (0 where the limiter is inactive).", _drawn_signals(eps)))
+    fig = plots.overlay(series, eps, f"{name}: LP relaxation", reuse=True)
+    out.append(_figure(fig, "LP relaxation ε of the three references (0 where the limiter is inactive).",
+                       _drawn_signals(eps)))
     with_modes = [r for r in flown if not r["modes"].empty]
     if with_modes:
         mseries = plots.make_series(with_modes, by_case, table="modes")
         panels = _with_targets([Panel("least damping ratio ζ (–)", ("min_damping", r"$\zeta_{min}$"),
                                       refs=_paper_damping_ref(runs)),
                                 Panel("max Re(s) (1/s)", ("max_real_s_1_s", "max Re s"))], run_targets(runs, "modes"))
-        out.append(_figure(plots.overlay(mseries, panels, f"{name}: frozen-time closed loop"),
-                           "Frozen-time closed loop every 0.1 s (the law around the reduced model of the aircraft as "
-                           "damaged): least damping ratio and largest pole real part.", _drawn_signals(panels, "modes")))
+        fig = plots.overlay(mseries, panels, f"{name}: frozen-time closed loop", reuse=True)
+        out.append(_figure(fig, "Frozen-time closed loop every 0.1 s (the law around the reduced model of the aircraft "
+                           "as damaged): least damping ratio and largest pole real part.",
+                           _drawn_signals(panels, "modes")))
     with_margins = [r for r in with_modes if {"disk_gm_de_db", "disk_pm_de_deg", "disk_gm_multi_db"} <= set(r["modes"])]
     if with_margins:
         out.append(margins_figure(with_margins, by_case, name, runs))

@@ -22,7 +22,10 @@ import numpy as np
 import pandas as pd
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
+from matplotlib.transforms import Bbox
 from matplotlib.layout_engine import PlaceHolderLayoutEngine
+
+from reports.plots_agg import AggCanvas  # noqa: F401  (the report's canvas; re-exported)
 
 PLANT_COLOR = {"truth": "tab:blue", "jsbsim": "tab:red"}
 PLANT_LINE = {"truth": ("-", "o"), "jsbsim": ("--", "x")}  # (line style, marker)
@@ -46,34 +49,6 @@ COMMAND_STYLE = {"pilot": {"color": "k", "ls": "-", "lw": 0.9, "drawstyle": "ste
 FAILURE_STYLE = {"color": "darkred", "ls": (0, (2, 2)), "lw": 1.0}
 REF_STYLE = {"ls": (0, (6, 3)), "lw": 0.9, "alpha": 0.8}
 REF_COLORS = ("0.15", "tab:green", "tab:purple", "tab:olive", "tab:brown")  # one per distinct reference
-
-
-class AggCanvas(FigureCanvasAgg):
-    """An Agg canvas whose renderers share this process's mathtext parser: matplotlib gives every renderer
-    its own (MathTextParser caches its layouts per instance), so each figure laid out every α, β, ε and
-    δ̇ label again (~4 ms each, ~280 times in a validate report). A parse depends only on its text, dpi,
-    font and antialiasing, all in the cache's key: the pixels are the same."""
-
-    _mathtext = None
-
-    def get_renderer(self):
-        renderer = super().get_renderer()
-        if AggCanvas._mathtext is None:
-            AggCanvas._mathtext = renderer.mathtext_parser
-        renderer.mathtext_parser = AggCanvas._mathtext
-        return renderer
-
-    @classmethod
-    def _forget_parser(cls) -> None:
-        cls._mathtext = None
-
-
-# A forked process (the report's figure workers) starts its own parser: the cached layouts hold FreeType
-# fonts (FT2Font), which cannot be used across a fork (they share the parent's FreeType library; two
-# workers drawing with them at once failed with "FT_Load_Glyph ... too many hints"). matplotlib empties
-# its own font cache on fork for the same reason (font_manager).
-if hasattr(os, "register_at_fork"):
-    os.register_at_fork(after_in_child=AggCanvas._forget_parser)
 
 
 def escape(text) -> str:
@@ -231,17 +206,68 @@ def _legend_layout(labels: list[str]) -> tuple[list[str], int, int]:
     return wrapped, ncol, rows
 
 
-def overlay(series: list[Series], panels: list[Panel], title: str, width_in: float = FIG_WIDTH_IN) -> Figure:
+_REUSED: dict = {}  # this process's figures by layout, for reused_axes
+
+
+def new_axes(rows: int, cols: int, width_in: float) -> tuple[Figure, np.ndarray]:
+    """A figure on the report's canvas with rows x cols panels sharing the time axis (the axes, flat)."""
+    fig = Figure(figsize=(width_in, 1.0))
+    AggCanvas(fig)
+    return fig, fig.subplots(rows, cols, sharex=True, squeeze=False).ravel()
+
+
+def reused_axes(key: tuple, make) -> tuple[Figure, np.ndarray]:
+    """This process's figure for one layout (``key``; ``make()`` builds it the first time), emptied: every
+    line, collection and legend removed, the data limits and the colour cycle reset and the view limits
+    autoscaled again, as a new figure's are. Building a figure's axes and their ticks was ~1/3 of its CPU
+    (tick marks, grid lines and labels are artists of their own, made again for each figure); what is
+    drawn on the emptied figure is the same pixels as on a new one (tests/test_plots_agg.py, and the
+    report's figures compared byte for byte: docs/performance.md). Draw and encode it before the next
+    call with the same key, which empties it again. Callers set every label, size and margin they use."""
+    got = _REUSED.get(key)
+    if got is None:
+        fig, axes = make()
+        _REUSED[key] = (fig, axes, tuple(fig.get_size_inches()), dict(vars(fig.subplotpars)))
+        return fig, axes
+    fig, axes, size_in, margins = got
+    # the size and margins it was made with first: what the data limits of the collections added next are
+    # computed through (display and back) is then the same transform as a new figure's, to the last bit
+    fig.set_size_inches(size_in)
+    fig.subplots_adjust(**margins)
+    for legend in list(fig.legends):
+        legend.remove()
+    for ax in axes:
+        for artist in list(ax.lines) + list(ax.collections):
+            artist.remove()
+        ax.dataLim = Bbox.null()
+        ax.ignore_existing_data_limits = True
+        ax.set_prop_cycle(None)
+        ax.set_ylim(0, 1, auto=True)
+    axes[0].set_xlim(0, 1, auto=True)  # shared: every panel's
+    return fig, axes
+
+
+def _forget_reused() -> None:
+    _REUSED.clear()
+
+
+if hasattr(os, "register_at_fork"):  # a forked worker draws its own figures (their fonts are per process)
+    os.register_at_fork(after_in_child=_forget_reused)
+
+
+def overlay(series: list[Series], panels: list[Panel], title: str, width_in: float = FIG_WIDTH_IN,
+            reuse: bool = False) -> Figure:
     """One figure, one panel per Panel, sharing the time axis; title is user text (escaped). The legend is
     the figure's, above the panels (it never covers a trace), each label once; the layout is fixed (margins
-    in inches), not searched (tight_layout and a legend's "best" place were most of a figure's time)."""
+    in inches), not searched (tight_layout and a legend's "best" place were most of a figure's time).
+    reuse: draw into this process's figure of that many panels (:func:`reused_axes`) instead of a new one;
+    the figure returned is then emptied by the next such call: encode it (png_b64) before that."""
     by_case = any(" · " in s.name for s in series)
     with matplotlib.rc_context(COMPACT_FONTS):
         ref_colour = _ref_colours(panels)
         onsets = failure_onsets(series)
-        fig = Figure(figsize=(width_in, 1.0))
-        AggCanvas(fig)
-        axes = fig.subplots(len(panels), 1, sharex=True, squeeze=False)[:, 0]
+        fig, axes = reused_axes(("overlay", len(panels), width_in), lambda: new_axes(len(panels), 1, width_in)) \
+            if reuse else new_axes(len(panels), 1, width_in)
         for ax, panel in zip(axes, panels):
             _draw_panel(ax, series, panel, onsets, ref_colour, by_case)
         entries = {}

@@ -1,0 +1,149 @@
+"""The report's Agg canvas: matplotlib's own renderer with this process's text work done once.
+
+Text is about half of a report figure's drawing time in matplotlib 3.11: every string is laid out by
+FreeType/libraqm again (``FT2Font._layout``, ~1.5 ms) and every glyph hinted and rasterised again
+(``_render_glyph``), on each figure's own renderer, although a report draws the same tick labels,
+axis labels and legend words hundreds of times. :class:`CachedTextRenderer` keeps, for this process:
+
+- each string's layout (glyphs and their offsets), keyed by everything the layout depends on: the
+  font properties, the string, the dpi, the hinting flags, the font features and language;
+- each glyph's rasterised bitmap, keyed by the font file, size, dpi, glyph, slant/extend, angle, the
+  hinting flags, antialiasing and the pen position's fraction of a pixel (1/64 px, FreeType's 26.6
+  units): the same glyph at a position a whole number of pixels away is the same bitmap moved by that
+  many pixels (FreeType rasterises the outline after adding the translation, so a whole-pixel shift
+  moves every coordinate by a multiple of 64), so it is drawn there without rasterising it again;
+- each non-math string's width, height and descent (matplotlib caches these per renderer only).
+
+The pixels are the same as matplotlib's own renderer's (tests/test_report_speed.py compares them on
+the report's figures). Mathtext keeps going through the process's one parser (:class:`AggCanvas`), its
+glyphs through the bitmap cache. A forked process starts with empty caches: the cached layouts hold
+FreeType fonts (FT2Font), which cannot be used across a fork (they share the parent's FreeType library;
+two workers drawing with them at once failed with "FT_Load_Glyph ... too many hints"); matplotlib
+empties its own font cache on fork for the same reason (font_manager).
+"""
+
+from __future__ import annotations
+
+import math
+import os
+
+import numpy as np
+from matplotlib.backends.backend_agg import FigureCanvasAgg, RendererAgg, get_hinting_flag
+from matplotlib.ft2font import RenderMode
+
+CACHE_LIMIT = 200_000  # entries per cache before it is emptied (a validate report needs ~5,000 glyphs)
+
+
+class CachedTextRenderer(RendererAgg):
+    """RendererAgg whose text layouts, glyph bitmaps and text metrics are kept for this process."""
+
+    layouts: dict = {}
+    glyphs: dict = {}
+    metrics: dict = {}
+
+    @classmethod
+    def forget(cls) -> None:
+        cls.layouts.clear()
+        cls.glyphs.clear()
+        cls.metrics.clear()
+
+    @staticmethod
+    def _bounded(cache: dict) -> dict:
+        if len(cache) > CACHE_LIMIT:
+            cache.clear()
+        return cache
+
+    def draw_text(self, gc, x, y, s, prop, angle, ismath=False, mtext=None):
+        if ismath:
+            return self.draw_mathtext(gc, x, y, s, prop, angle)
+        flags = get_hinting_flag()
+        features = mtext.get_fontfeatures() if mtext is not None else None
+        language = mtext.get_language() if mtext is not None else None
+        key = (prop.copy(), s, self.dpi, flags, _hashable(features), _hashable(language))
+        items = self.layouts.get(key)
+        if items is None:
+            font = self._prepare_font(prop)
+            items = tuple((it.ft_object, it.glyph_index, it.x, it.y)
+                          for it in font._layout(s, flags=flags, features=features, language=language))
+            self._bounded(self.layouts)[key] = items
+        size = prop.get_size_in_points()
+        self._draw_text_glyphs_and_boxes(gc, x, y, angle, ((ft, size, gi, 0, 1, gx, gy) for ft, gi, gx, gy in items),
+                                         [])
+
+    def get_text_width_height_descent(self, s, prop, ismath):
+        if ismath:  # mathtext (its parser caches) and TeX: matplotlib's own
+            return super().get_text_width_height_descent(s, prop, ismath)
+        key = (prop.copy(), s, self.dpi, get_hinting_flag())
+        got = self.metrics.get(key)
+        if got is None:
+            got = super().get_text_width_height_descent(s, prop, ismath)
+            self._bounded(self.metrics)[key] = got
+        return got
+
+    def _draw_text_glyphs_and_boxes(self, gc, x, y, angle, glyphs, boxes):
+        """RendererAgg's, with each glyph's bitmap rasterised once per fraction-of-a-pixel position."""
+        cos = math.cos(math.radians(angle))
+        sin = math.sin(math.radians(angle))
+        load_flags = get_hinting_flag()
+        antialiased = bool(gc.get_antialiased())
+        cache = self._bounded(self.glyphs)
+        height = int(self.height)
+        for font, size, glyph_index, slant, extend, dx, dy in glyphs:  # dy is upwards.
+            pen_x = round(0x40 * (x + dx * cos - dy * sin))  # 26.6 fixed point; FreeType's y is upwards
+            pen_y = round(0x40 * (self.height - y + dx * sin + dy * cos))
+            key = (font.fname, font.face_index, size, self.dpi, glyph_index,
+                   slant, extend, angle, load_flags, antialiased, pen_x & 63, pen_y & 63)
+            hit = cache.get(key)
+            if hit is None:
+                font.set_size(size, self.dpi)
+                matrix = 0x10000 * np.array([[cos, -sin], [sin, cos]]) @ [[extend, extend * slant], [0, 1]]
+                font._set_transform(matrix.round().astype(int), [pen_x & 63, pen_y & 63])
+                bitmap = font._render_glyph(glyph_index, load_flags,
+                                            RenderMode.NORMAL if antialiased else RenderMode.MONO)
+                buffer = bitmap.buffer
+                if not antialiased:
+                    buffer *= 0xff
+                hit = cache[key] = (buffer, bitmap.left, bitmap.top)
+            buffer, left, top = hit
+            # draw_text_image's y is downwards & the bitmap bottom side; the whole pixels of the pen position
+            self._renderer.draw_text_image(buffer, left + (pen_x >> 6), height - (top + (pen_y >> 6)) + buffer.shape[0],
+                                           0, gc)
+        if boxes:
+            super()._draw_text_glyphs_and_boxes(gc, x, y, angle, (), boxes)
+
+
+def _hashable(value):
+    if isinstance(value, list):
+        return tuple(_hashable(v) for v in value)
+    return value
+
+
+class AggCanvas(FigureCanvasAgg):
+    """An Agg canvas drawing with :class:`CachedTextRenderer`, whose renderers share this process's
+    mathtext parser: matplotlib gives every renderer its own (MathTextParser caches its layouts per
+    instance), so each figure laid out every α, β, ε and δ̇ label again (~4 ms each, ~280 times in a
+    validate report). A parse depends only on its text, dpi, font and antialiasing, all in the cache's
+    key: the pixels are the same."""
+
+    _mathtext = None
+
+    def get_renderer(self):
+        w, h = self.get_width_height(physical=True)
+        key = w, h, self.figure.dpi
+        if self._lastKey != key:
+            self.renderer = CachedTextRenderer(w, h, self.figure.dpi)
+            self._lastKey = key
+        renderer = self.renderer
+        if AggCanvas._mathtext is None:
+            AggCanvas._mathtext = renderer.mathtext_parser
+        renderer.mathtext_parser = AggCanvas._mathtext
+        return renderer
+
+    @classmethod
+    def _forget_parser(cls) -> None:
+        cls._mathtext = None
+        CachedTextRenderer.forget()
+
+
+if hasattr(os, "register_at_fork"):
+    os.register_at_fork(after_in_child=AggCanvas._forget_parser)

@@ -1,0 +1,114 @@
+"""The report's canvas (reports.plots_agg): text laid out and glyphs rasterised once per process, the
+pixels exactly matplotlib's own renderer's."""
+
+import io
+
+import numpy as np
+import pandas as pd
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+from reports import plots, plots_agg
+from reports.plots import Panel, Ref
+
+
+def _series(shift: float) -> list[plots.Series]:
+    t = np.arange(501) * 0.01
+    out = []
+    for plant, k in (("truth", 1.0), ("jsbsim", 1.1)):
+        df = pd.DataFrame({"t_s": t, "p_stab_rad_s": shift + np.sin(k * t), "alpha_stab_deg": 3.0 + shift * k * t,
+                           "p_pilot_rad_s": np.where(t > 1, 1.0, 0.0), "failure_active": (t > 2).astype(int)})
+        ls, mk = plots.PLANT_LINE[plant]
+        out.append(plots.Series(df, plant, plant, plots.PLANT_COLOR[plant], ls, mk))
+    return out
+
+
+def _figure(shift: float):
+    panels = [Panel(r"$P_{stab}$ (rad/s)", ("p_stab_rad_s", "P"), commands=(("p_pilot_rad_s", "pilot"),),
+                    refs=(Ref("paper: bound ±1.05", 1.05), Ref("paper: bound ±1.05", -1.05))),
+              Panel(r"$\alpha_{stab}$ (deg)", ("alpha_stab_deg", r"$\alpha$"), refs=(Ref("deadline", t=3.1),))]
+    fig = plots.overlay(_series(shift), panels, f"case {shift:g}: tracking")
+    fig.text(0.3, 0.5, "rotated 30°, not antialiased", rotation=30, antialiased=False)
+    fig.text(0.2, 0.3, r"rotated $\dot\delta_a$ 12°", rotation=12)
+    return fig
+
+
+def _pixels(fig, canvas_class) -> np.ndarray:
+    canvas_class(fig)
+    raw = io.BytesIO()
+    fig.savefig(raw, format="rgba", dpi=150)
+    w, h = int(fig.canvas.renderer.width), int(fig.canvas.renderer.height)
+    return np.frombuffer(raw.getvalue(), np.uint8).reshape(h, w, 4)
+
+
+def test_cached_text_draws_matplotlibs_own_pixels_cold_and_warm():
+    plots_agg.CachedTextRenderer.forget()
+    counts = []
+    for shift in (0.0, 0.37, 0.37, -2.613):  # new tick labels and positions, then a figure drawn again (all hits)
+        cached = _pixels(_figure(shift), plots.AggCanvas)
+        counts.append(len(plots_agg.CachedTextRenderer.glyphs))
+        own = _pixels(_figure(shift), FigureCanvasAgg)
+        assert cached.shape == own.shape
+        assert int(np.abs(cached.astype(int) - own).max()) == 0, f"shift {shift}"
+    assert counts[0] < counts[1] == counts[2] < counts[3]  # the same figure again: every glyph from the cache
+    assert plots_agg.CachedTextRenderer.layouts and plots_agg.CachedTextRenderer.metrics
+    assert any(not key[9] for key in plots_agg.CachedTextRenderer.glyphs)  # the non-antialiased text went through it
+
+
+def test_a_figure_uses_the_cache():
+    plots_agg.CachedTextRenderer.forget()
+    fig = _figure(0.0)
+    assert isinstance(fig.canvas.get_renderer(), plots_agg.CachedTextRenderer)
+    _pixels(fig, plots.AggCanvas)
+    layouts = dict(plots_agg.CachedTextRenderer.layouts)
+    assert any(key[1] == "time t (s)" for key in layouts)
+    drawn = []
+    original = plots_agg.RendererAgg._prepare_font
+    plots_agg.RendererAgg._prepare_font = lambda self, prop: (drawn.append(1), original(self, prop))[1]
+    try:
+        _pixels(_figure(0.0), plots.AggCanvas)
+    finally:
+        plots_agg.RendererAgg._prepare_font = original
+    assert drawn == []  # every string's layout and metrics from the cache: FreeType not asked again
+
+
+def _cache_sizes_in_child(state, key):
+    return len(plots_agg.CachedTextRenderer.glyphs) + len(plots_agg.CachedTextRenderer.layouts)
+
+
+def test_a_forked_worker_starts_with_empty_text_caches():
+    from reports import pool
+    _pixels(_figure(0.0), plots.AggCanvas)
+    assert plots_agg.CachedTextRenderer.glyphs
+    assert pool.run_ordered(_cache_sizes_in_child, [1, 2], {}, workers=2) == [0, 0]
+
+
+def _panels(k: int) -> list[Panel]:
+    """Differing figures: the reference lines (axhline, hlines over a window: a collection, a vertical line),
+    their ranges and the legend's rows (the figure's height) change from one to the next, so a stale limit or
+    transform would show (an axhline's data limits go through the axes' display transform and back)."""
+    lim = (1.05, 1.3962634015954636, 2.0943951023931953, 0.7)[k % 4]  # the actuators' rate limits (rad/s)
+    p = Panel(r"$P_{stab}$ (rad/s)", ("p_stab_rad_s", "P"), commands=(("p_pilot_rad_s", "pilot"),),
+              refs=(Ref(f"bound ±{lim:g}" + " (a longer label: more legend rows)" * (k // 3), lim),
+                    Ref(f"bound ±{lim:g}" + " (a longer label: more legend rows)" * (k // 3), -lim),
+                    Ref("window", lim, t0=1.0, t1=3.0 + k), Ref("window", -lim, t0=1.0, t1=3.0 + k),
+                    Ref("deadline", t=2.5 + 0.3 * k)))
+    a = Panel(r"$\alpha_{stab}$ (deg)", ("alpha_stab_deg", r"$\alpha$"), refs=(Ref("band", 3.0 + k, t0=0.5),))
+    return [p, a, p][: 1 + k % 3]
+
+
+def test_a_reused_figure_draws_a_new_figures_pixels():
+    plots._REUSED.clear()
+    figs = []
+    for k in range(7):  # 1, 2, 3, 1, 2, 3, 1 panels: each layout reused with other data, ranges and legends
+        series, panels = _series(0.5 * k - 1.0), _panels(k)
+        reused = plots.overlay(series, panels, f"case {k}", reuse=True)
+        figs.append(reused)
+        got = _pixels(reused, plots.AggCanvas)
+        fresh = plots.overlay(series, panels, f"case {k}")
+        new = _pixels(fresh, plots.AggCanvas)
+        assert got.shape == new.shape and int(np.abs(got.astype(int) - new).max()) == 0, f"figure {k}"
+        # to the last bit (a limit 1 ulp off moves a line by a pixel now and then: it did in the report)
+        assert [(ax.dataLim.bounds, ax.viewLim.bounds) for ax in reused.axes] == \
+            [(ax.dataLim.bounds, ax.viewLim.bounds) for ax in fresh.axes], f"figure {k}"
+    assert figs[0] is figs[3] is figs[6] and figs[1] is figs[4] and figs[0] is not figs[1]
+    assert len(figs[6].legends) == 1 and len(figs[6].axes[0].lines) < 12  # emptied, not piled up
