@@ -31,34 +31,37 @@ def _limited(value, limit):
     return value
 
 
-@njit(cache=True)
-def _run(position, command, decay, decay_mid, max_step, max_step_mid, limits, rate_on, clip_on, n, tau,
-         rate_limits):
-    """(ends (n, 3), mids (n, 3), rate-limited flags (3,), sub-steps with a position clip, the rates
-    (3,) rad/s at the end for the held command, as Actuators.rate_rad_s computes them).
+# rows of the parameter block (7, 3) a kernel call reads (Actuators builds it once per sub-step length)
+DECAY, DECAY_MID, MAX_STEP, MAX_STEP_MID, LIMITS, TAU, RATE_LIMITS = range(7)
 
-    position, command (3,) rad; decay = exp(-h/tau), decay_mid = exp(-(h/2)/tau) (3,);
-    max_step = rate_limit h, max_step_mid = rate_limit (h/2) (3,) rad; limits (3,) rad;
-    tau (3,) s; rate_limits (3,) rad/s (read only when rate_on)."""
-    ends = np.empty((n, 3))
-    mids = np.empty((n, 3))
-    limited = np.zeros(3, dtype=np.bool_)
+
+@njit(cache=True)
+def _run(position, command, params, rate_on, clip_on, n, ends, mids, limited, rates):
+    """Advance ``n`` sub-steps: writes ends (n, 3) and mids (n, 3) (rad), ORs the rate-limited flags into
+    ``limited`` (3,) and writes the rates (3,) rad/s at the end for the held command (as
+    Actuators.rate_rad_s computes them); returns the number of sub-steps with a position clip.
+    The outputs are the caller's arrays (no array is built or returned here: a numba call that returns
+    arrays costs ~10x one that fills them, measured).
+
+    position, command (3,) rad (read only); params (7, 3): decay = exp(-h/tau), decay_mid =
+    exp(-(h/2)/tau), max_step = rate_limit h, max_step_mid = rate_limit (h/2) (rad), limits (rad),
+    tau (s), rate_limits (rad/s; read only when rate_on)."""
     clipped_steps = 0
     pos = position.copy()
     for i in range(n):
         clipped = False
         for j in range(3):
-            mid = command[j] + (pos[j] - command[j]) * decay_mid[j]
-            new = command[j] + (pos[j] - command[j]) * decay[j]
+            mid = command[j] + (pos[j] - command[j]) * params[DECAY_MID, j]
+            new = command[j] + (pos[j] - command[j]) * params[DECAY, j]
             if rate_on:
-                mid = pos[j] + _limited(mid - pos[j], max_step_mid[j])
+                mid = pos[j] + _limited(mid - pos[j], params[MAX_STEP_MID, j])
                 change = new - pos[j]
-                if abs(change) > max_step[j]:
+                if abs(change) > params[MAX_STEP, j]:
                     limited[j] = True
-                new = pos[j] + _limited(change, max_step[j])
+                new = pos[j] + _limited(change, params[MAX_STEP, j])
             if clip_on:
-                mids[i, j] = _limited(mid, limits[j])
-                ends[i, j] = _limited(new, limits[j])
+                mids[i, j] = _limited(mid, params[LIMITS, j])
+                ends[i, j] = _limited(new, params[LIMITS, j])
                 if ends[i, j] != new:  # NaN counts, as np.any(clipped != new) does
                     clipped = True
             else:
@@ -68,12 +71,11 @@ def _run(position, command, decay, decay_mid, max_step, max_step_mid, limits, ra
             pos[j] = ends[i, j]
         if clipped:
             clipped_steps += 1
-    rates = np.empty(3)
     for j in range(3):
-        rates[j] = (command[j] - pos[j]) / tau[j]
+        rates[j] = (command[j] - pos[j]) / params[TAU, j]
         if rate_on:
-            rates[j] = _limited(rates[j], rate_limits[j])
-    return ends, mids, limited, clipped_steps, rates
+            rates[j] = _limited(rates[j], params[RATE_LIMITS, j])
+    return clipped_steps
 
 
 run_actuators = interruptible(_run)
@@ -81,5 +83,6 @@ run_actuators = interruptible(_run)
 
 def warm_up() -> None:
     """Compile (or load from numba's cache) the kernel now, not in the first control step."""
-    ones = np.ones(3)
-    _run(np.zeros(3), np.zeros(3), ones, ones, ones, ones, ones, True, True, 1, ones, ones)
+    out = np.zeros((1, 3))
+    _run(np.zeros(3), np.zeros(3), np.ones((7, 3)), True, True, 1, out, out.copy(), np.zeros(3, dtype=np.bool_),
+         np.zeros(3))

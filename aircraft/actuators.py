@@ -63,7 +63,7 @@ class Actuators:
         self.command = self.position.copy()
         self.saturation_events = 0
         self.rate_limited = np.zeros(3, dtype=bool)
-        self._factors: dict[float, tuple] = {}
+        self._params: dict[float, np.ndarray] = {}
         self._rates = None  # rate_rad_s() as the last run() computed it; None once the state moved otherwise
 
     def reset(self, position_rad) -> None:
@@ -118,15 +118,17 @@ class Actuators:
         self.position = clipped
         return clipped
 
-    def _factors_for(self, h_s: float) -> tuple:
-        """(exp(-h/tau), exp(-(h/2)/tau), rate_limit h, rate_limit (h/2)) as the reference computes them."""
-        f = self._factors.get(h_s)
-        if f is None:
+    def _params_for(self, h_s: float) -> np.ndarray:
+        """The kernel's parameter block (aircraft.actuator_kernel: exp(-h/tau), exp(-(h/2)/tau),
+        rate_limit h, rate_limit (h/2), limits, tau, rate limits) as the reference computes them."""
+        p = self._params.get(h_s)
+        if p is None:
             half = 0.5 * h_s
             rates = self.rate_limits if self.rate_limits is not None else np.zeros(3)
-            f = (np.exp(-h_s / self.tau), np.exp(-half / self.tau), rates * h_s, rates * half)
-            self._factors[h_s] = f
-        return f
+            p = np.array([np.exp(-h_s / self.tau), np.exp(-half / self.tau), rates * h_s, rates * half,
+                          self.limits, self.tau, rates])
+            self._params[h_s] = p
+        return p
 
     def run(self, h_s: float, n: int) -> tuple[np.ndarray, np.ndarray]:
         """Advance ``n`` sub-steps of ``h_s`` seconds for the held command in one compiled call.
@@ -135,13 +137,10 @@ class Actuators:
         ``step(h_s)`` returns), ``mids[i]`` the midpoint of sub-step i (``position_after(h_s / 2)``
         before it). The state (position, rate_limited, saturation_events) ends as after n ``step``s.
         """
-        decay, decay_mid, max_step, max_step_mid = self._factors_for(h_s)
-        rate_limits = self.rate_limits if self.rate_limits is not None else self.tau  # not read without limits
-        ends, mids, limited, clipped, rates = run_actuators(
-            self.position, self.command, decay, decay_mid, max_step, max_step_mid, self.limits,
-            self.rate_limits is not None, self.settings.position_limits_on, n, self.tau, rate_limits)
-        self.rate_limited |= limited
-        self.saturation_events += clipped
+        ends, mids, rates = np.empty((n, 3)), np.empty((n, 3)), np.empty(3)
+        self.saturation_events += run_actuators(self.position, self.command, self._params_for(h_s),
+                                                self.rate_limits is not None, self.settings.position_limits_on,
+                                                n, ends, mids, self.rate_limited, rates)
         self.position = ends[n - 1].copy()
         self._rates = rates
         return mids, ends

@@ -156,10 +156,13 @@ class DerivativeSet:
         return {f.name: getattr(self, f.name) for f in fields(self)
                 if f.name not in ("provenance",) + _VECTORS and getattr(self, f.name) is not None}
 
-    def to_json(self) -> str:
+    def to_dict(self) -> dict:
+        """What :meth:`to_json` writes: the coefficients, the vectors, their units and the provenance."""
         vectors = {k: list(getattr(self, k)) for k in _VECTORS if getattr(self, k) is not None}
-        return json.dumps({"derivatives": self.coefficients(), **vectors, "units": UNITS,
-                           "provenance": asdict(self.provenance)}, indent=2, sort_keys=True)
+        return {"derivatives": self.coefficients(), **vectors, "units": UNITS, "provenance": asdict(self.provenance)}
+
+    def to_json(self) -> str:
+        return json.dumps(self.to_dict(), indent=2, sort_keys=True)
 
     @classmethod
     def from_json(cls, text: str) -> "DerivativeSet":

@@ -24,6 +24,12 @@ committed. What changes, and why:
   FGWinds (Yeager's eq. (34) sign) turned to -dw_g/dx (derivation: :mod:`aircraft.atmosphere`). In
   still air they are JSBSim's own, bit for bit (tested).
 * Speedbrake held retracted (0); gear up; pushback and hook systems removed.
+* No ground contacts: the ``<ground_reactions>`` element is kept (JSBSim requires it) without its
+  10 ``<contact>`` points (3 gear bogeys, 7 structure points). The plant stops at 100 ft ("hit the
+  ground", :mod:`aircraft.jsbsim_plant`), far above where a contact point (all within ~20 ft of the
+  CG) could touch, so their forces are always exactly zero; JSBSim still located each point and
+  asked the ground callback for its height every step: 23 % of ``fdm.run`` (2000 steps at the 3-g
+  trim: 0.0242 -> 0.0186 s CPU, best of 7, docs/performance.md). Same history bytes.
 * The throttle channel (``fcs/throttle-cmd-norm`` x 2 -> ``fcs/throttle-pos-norm``,
   values above 1 light the afterburner) is kept as in the stock model.
 * Damage: ``damage/rudder-area-fraction``, ``damage/aileron-effectiveness`` and
@@ -86,6 +92,9 @@ def _base_tree() -> ET.ElementTree:
     for tag in ("flight_control", "system", "external_reactions"):
         for el in root.findall(tag):
             root.remove(el)
+    ground = root.find("ground_reactions")
+    for contact in ground.findall("contact"):
+        ground.remove(contact)
     # flight_control must come before aerodynamics in the file.
     aero = root.find("aerodynamics")
     idx = list(root).index(aero)

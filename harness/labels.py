@@ -16,6 +16,7 @@ from harness import scenario as scen
 
 IGNORED = {"name", "description", "label", "group"}  # not settings of the run
 MAX_DIFF_CHARS = 60
+_BUILTIN_SETTINGS: dict[str, tuple[tuple[int, int], dict]] = {}  # name -> ((mtime_ns, size), settings)
 
 
 def _flatten(d, prefix="") -> dict:
@@ -46,6 +47,23 @@ def with_parts(name: str, parts: list[str]) -> str:
     return name + "".join(f"+{p}" for p in parts)
 
 
+def _builtin_settings(name: str) -> dict:
+    """The flattened settings of built-in scenario ``name``, read once per process and version of
+    its file (a campaign labels every run: its TOML was parsed again each time). Not to be changed."""
+    try:
+        st = (scen.BUILTIN_DIR / f"{name}.toml").stat()
+        version = (st.st_mtime_ns, st.st_size)
+    except OSError:
+        version = None
+    hit = _BUILTIN_SETTINGS.get(name)
+    if hit is not None and version is not None and hit[0] == version:
+        return hit[1]
+    base = _flatten({k: v for k, v in scen.to_raw(scen.resolve(name)).items() if k not in IGNORED})
+    if version is not None:
+        _BUILTIN_SETTINGS[name] = (version, base)
+    return base
+
+
 def run_label(s: scen.Scenario) -> str:
     """The label of a run of ``s`` (module docstring)."""
     if s.label:
@@ -53,7 +71,7 @@ def run_label(s: scen.Scenario) -> str:
     if s.name not in scen.builtin_names():
         return s.name
     try:
-        base = _flatten({k: v for k, v in scen.to_raw(scen.resolve(s.name)).items() if k not in IGNORED})
+        base = _builtin_settings(s.name)
     except scen.ScenarioError:
         return s.name
     mine = _flatten({k: v for k, v in scen.to_raw(s).items() if k not in IGNORED})

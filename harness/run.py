@@ -24,7 +24,6 @@ followed (harness.rundir); signals end a run as "interrupted" (harness.interrupt
 
 from __future__ import annotations
 
-import json
 import math
 import time
 import traceback
@@ -155,7 +154,7 @@ def _setup(scenario: Scenario, plant_name: str, modes_every_steps: int, versions
         sensors.reset(state)
     run_info = {"scenario": asdict(scenario), "plant": plant_name, "trim": trim.to_dict(),
                 "initial_state": {k: v for k, v in asdict(state).items() if k != "extra"},
-                "derivatives": json.loads(derivatives_for(INTACT).to_json()),
+                "derivatives": derivatives_for(INTACT).to_dict(),  # read back as JSON below
                 "controller_settings": settings.to_dict(),
                 "versions": versions_info if versions_info is not None else versions(), "seed": scenario.seed,
                 "plant_config": scenario.plant.to_dict(), "derivative_trim": d_trim.to_dict(),
@@ -171,7 +170,7 @@ def _setup(scenario: Scenario, plant_name: str, modes_every_steps: int, versions
     run_info["law"] = {"name": laws.law_name(scenario.controller), "class": f"{type(ctl).__module__}.{type(ctl).__qualname__}",
                        "frozen_time_analysis": frozen_time}
     # the record holds what run.json holds: the dict as the JSON file gives it back
-    info = json.loads(writers.info_json(run_info))
+    info = writers.as_read_back(run_info)
     n_steps = int(round(scenario.duration_s / DT_S))
     record = live_record(info, n_steps, modes_every_steps, getattr(ctl, "identified", None) is not None)
     return _Flight(scenario, plant_name, plant, ctl, sensors, state, derivatives_for, tau, beta0, record,

@@ -23,6 +23,14 @@ def info_json(info: dict) -> str:
     return json.dumps(info, indent=2, sort_keys=True, default=float)
 
 
+def as_read_back(info: dict) -> dict:
+    """The dict run.json's text gives back, ``json.loads(info_json(info))``, without the indented
+    text: the same encoding without ``indent`` (json's C encoder; ``indent`` selects its pure-Python
+    one, ~4 ms per run.json), which reads back as the same dict (same keys in the same sorted order,
+    the same float reprs, NaN, ``default=float`` for numpy scalars; tests/test_record.py)."""
+    return json.loads(json.dumps(info, sort_keys=True, default=float))
+
+
 def metrics_json(record: RunRecord) -> str:
     """metrics.json's text: status, label, the claims, the general criteria and the summary with the
     verdict counts (harness.judging fills them)."""

@@ -278,6 +278,26 @@ def test_run_label_names_what_differs_from_the_built_in():
     assert run_label(scenario.from_dict({"name": "my-own", "duration_s": 1.0})) == "my-own"
 
 
+def test_run_label_reads_a_changed_built_in_again(tmp_path, monkeypatch):
+    """The built-in's settings are kept per process and version of its file (harness.labels)."""
+    from harness import labels
+    from harness.scenario import loader
+    src = loader.BUILTIN_DIR / "alpha-pulse.toml"
+    monkeypatch.setattr(loader, "BUILTIN_DIR", tmp_path)
+    monkeypatch.setattr(scenario, "BUILTIN_DIR", tmp_path)
+    monkeypatch.setattr(labels, "_BUILTIN_SETTINGS", {})
+    (tmp_path / "alpha-pulse.toml").write_text(src.read_text())
+    s = scenario.resolve("alpha-pulse")
+    raw = scenario.to_raw(s)
+    raw["condition"]["mach"] = 0.6
+    changed = scenario.from_dict(raw)
+    assert labels.run_label(changed) == "alpha-pulse+condition.mach=0.6"
+    assert labels.run_label(changed) == "alpha-pulse+condition.mach=0.6"  # from the kept settings
+    assert "[condition]" not in src.read_text()
+    (tmp_path / "alpha-pulse.toml").write_text(src.read_text() + "\n[condition]\nmach = 0.6\n")
+    assert labels.run_label(changed) == "alpha-pulse"  # the file changed: read again
+
+
 def test_surface_rate_bounds_follow_the_scenarios_actuators(tmp_path):
     df = _history()
     df["de_rate_rad_s"] = 0.9  # 51.6 deg/s: inside the F-16's 60 deg/s, outside a 40 deg/s actuator

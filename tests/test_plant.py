@@ -173,6 +173,46 @@ def test_variant_cache_one_file_per_content(tmp_path, monkeypatch):
     assert (a / "f16vv" / "f16vv.xml").stat().st_mtime_ns == before
 
 
+def test_ground_contacts_are_left_out_and_change_nothing_aloft(trim, tmp_path):
+    """The variant has no contact points (aircraft.f16_variant): with the stock model's 10 put back,
+    the same surface doublet from the 3-g trim flies the same state, bit for bit."""
+    import xml.etree.ElementTree as ET
+
+    import jsbsim
+    tree = f16_variant.build_variant_tree(trim.config)
+    ground = tree.getroot().find("ground_reactions")
+    assert ground is not None and ground.findall("contact") == []
+    stock = ET.parse(f16_variant.stock_model_path()).getroot().find("ground_reactions")
+    assert len(stock.findall("contact")) == 10
+    for contact in stock.findall("contact"):
+        ground.append(contact)
+    with_contacts = tmp_path / "with-contacts"
+    (with_contacts / f16_variant.MODEL_NAME).mkdir(parents=True)
+    tree.write(with_contacts / f16_variant.MODEL_NAME / f"{f16_variant.MODEL_NAME}.xml")
+    states = []
+    for root in (f16_variant.variant_root(trim.config), with_contacts):
+        fdm = jsbsim.FGFDMExec(str(jsbsim.get_default_root_dir()))
+        fdm.set_debug_level(0)
+        fdm.set_aircraft_path(str(root))
+        assert fdm.load_model(f16_variant.MODEL_NAME)
+        fdm.set_dt(1.0 / 400.0)
+        fdm["gear/gear-cmd-norm"] = 0.0
+        fdm["propulsion/set-running"] = -1
+        jsbsim_fdm.set_state(fdm, trim.body, trim.surfaces_rad, trim.throttle_cmd_norm)
+        jsbsim_fdm.engine_steady_state(fdm)
+        rows = []
+        for k in range(800):
+            de, da, dr = trim.surfaces_rad
+            kick = 0.05 if 100 <= k < 200 else -0.05 if 200 <= k < 300 else 0.0
+            jsbsim_fdm.set_surfaces(fdm, (de + kick, da + kick, dr - kick))
+            fdm.run()
+            rows.append([fdm[name] for name in jsbsim_fdm.STATE_PROPERTIES])
+        states.append(rows)
+    assert len(states[1][0]) == len(jsbsim_fdm.STATE_PROPERTIES)
+    assert states[0] == states[1]
+    assert states[0][-1] != states[0][0]  # it moved
+
+
 def test_first_row_nz_is_the_trims(trim):
     state = JSBSimPlant().reset(trim)
     assert state.nz_g == pytest.approx(trim.nz_g, abs=1e-9)

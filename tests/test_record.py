@@ -27,6 +27,20 @@ def _reference(x: np.ndarray) -> np.ndarray:
     return np.array([float(f"{v:.9g}") for v in x])
 
 
+def test_the_read_back_info_is_what_run_json_gives_back():
+    """writers.as_read_back (json's C encoder, no indent) == json.loads(info_json(...)): the same
+    dict, keys in the same order, on the values a run.json holds (numpy scalars, NaN, infinities,
+    tuples, nested dicts, unsorted and non-string keys)."""
+    from harness import writers
+    info = {"z": 1, "a": {"y": np.float64(0.1), "b": (1, 2.5, "x"), "n": float("nan")}, "nums": [np.int64(3)],
+            "m": {"q": np.bool_(True), "inf": -math.inf},
+            "i": {2: "two", 1: None}, "f": {1.5: 1, 0.5: [()]}, "s": "ä\n\"", "t": 1e-300}
+    slow, fast = json.loads(writers.info_json(info)), writers.as_read_back(info)
+    assert json.dumps(fast) == json.dumps(slow)  # NaN != NaN: compare their texts, which keep the order
+    assert list(fast) == list(slow) == sorted(info)
+    assert fast["a"]["y"] == 0.1 and type(fast["nums"][0]) is float and fast["m"]["q"] == 1.0
+
+
 def test_round9_is_what_the_9_digit_text_reads_back_as():
     rng = np.random.default_rng(7)
     x = rng.standard_normal(200_000) * 10.0 ** rng.uniform(-25, 25, 200_000)

@@ -109,6 +109,7 @@ def profile_run(scenario, plant: str, modes_every_steps: int = 10, margins: bool
         stack.enter_context(_patched(reuse, "extract", timed.wrap("derivative extraction", extraction.extract)))
         stack.enter_context(_patched(run, "versions", timed.wrap("git/JSON", run.versions)))
         stack.enter_context(_patched(writers, "info_json", timed.wrap("git/JSON", writers.info_json)))
+        stack.enter_context(_patched(writers, "as_read_back", timed.wrap("git/JSON", writers.as_read_back)))
         t0 = time.thread_time()
         record = run.fly_record(scenario, plant, modes_every_steps=modes_every_steps, versions_info=None,
                                 margins=margins)
