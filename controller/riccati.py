@@ -30,68 +30,7 @@ from numba import njit
 
 from controller.compiled import interruptible
 from controller.matrix_kernels import chol3, chol3_solve, expm, mm
-
-N_FAST, N_ACT, N_XI, N_Z = 5, 3, 8, 3
-N_X = N_XI + N_Z
-N_RES = 14
-TRACKED = (0, 3, 4)  # P, alpha, beta in xi
-
-
-@njit(cache=True)
-def _check_zoh(ad, bd, cd):
-    """Raise unless (Ad, Bd, cd) have the zero-order-hold structure of first-order actuators that
-    the recursion uses: actuator rows of Ad zero but the diagonal, of Bd diagonal, of cd zero
-    (exact zeros: controller.design_model builds them so; measured exact over 20,000 random models)."""
-    for i in range(N_ACT):
-        row = N_FAST + i
-        for j in range(N_XI):
-            if j != row and ad[row, j] != 0.0:
-                raise ValueError("Ad's actuator rows are not those of first-order actuators")
-        for j in range(N_ACT):
-            if j != i and bd[row, j] != 0.0:
-                raise ValueError("Bd's actuator rows are not those of first-order actuators")
-        if cd[row] != 0.0:
-            raise ValueError("cd has a non-zero actuator row")
-
-
-@njit(cache=True)
-def _stage_matrices(ad, bd, cd, a_fast, b_fast, c, dt):
-    """M_x (14x11), M_u (14x3) and m_c (14,) = out_next phi_c + [0; 0; 0; c], phi_c = [cd; -dt C cd]
-    the part of phi_k that does not depend on k (out_next: the residual rows as functions of
-    x_{k+1})."""
-    phi = np.zeros((N_X, N_X))
-    gam = np.zeros((N_X, N_ACT))
-    phi[:N_XI, :N_XI] = ad
-    gam[:N_XI, :] = bd
-    phi_c = np.zeros(N_X)
-    phi_c[:N_XI] = cd
-    for i in range(N_Z):
-        t = TRACKED[i]
-        phi[N_XI + i, N_XI + i] = 1.0
-        for j in range(N_XI):
-            phi[N_XI + i, j] = -dt * ad[t, j]
-        for j in range(N_ACT):
-            gam[N_XI + i, j] = -dt * bd[t, j]
-        phi_c[N_XI + i] = -dt * cd[t]
-    out = np.zeros((N_RES, N_X))
-    for i in range(N_Z):
-        out[i, TRACKED[i]] = 1.0
-        out[3 + i, N_XI + i] = 1.0
-        out[6 + i, N_FAST + i] = 1.0
-    out[9:14, :N_FAST] = a_fast
-    out[9:14, N_FAST:N_XI] = b_fast
-    m_x = np.zeros((N_RES, N_X))
-    m_u = np.zeros((N_RES, N_ACT))
-    mm(out, phi, m_x, 1.0, 0.0)
-    mm(out, gam, m_u, 1.0, 0.0)
-    for i in range(N_ACT):
-        m_x[6 + i, N_FAST + i] -= 1.0  # increments: delta_{k+1} - delta_k
-    m_c = np.zeros(N_RES)
-    for i in range(N_RES):
-        for j in range(N_X):
-            m_c[i] += out[i, j] * phi_c[j]
-    m_c[9:14] += c
-    return m_x, m_u, phi_c, m_c
+from controller.riccati_stage import N_ACT, N_FAST, N_RES, N_X, N_XI, N_Z, TRACKED, _check_zoh, _stage_matrices
 
 
 @njit(cache=True)
@@ -113,7 +52,10 @@ def horizon_riccati(ad, bd, cd, a_fast, b_fast, c, xi0, z0, ref, w, dt, p_term, 
     Phi' X = [Ad' (X_xi - dt C' X_z); X_z], Gamma' X = Bd' (X_xi - dt C' X_z). Ad and Bd's actuator
     rows are those of the zero-order hold of first-order actuators (diagonal, else exact zeros;
     checked, ValueError otherwise), which the products skip: 27 us per solve instead of 53 us
-    (N = 20, min of batches, this machine).
+    (N = 20, min of batches, this machine). The sums along a row (P Ad, the stage gradients, the
+    four columns of the linear terms and of the rollout) are kept in registers, each entry's terms
+    added in the same order as the plain loops (tests/test_riccati_bits.py: bit for bit): 0.81 of the
+    loop form's time on 1,000 recorded control steps. The stage matrices: controller.riccati_stage.
     """
     n = ref.shape[0]
     ncol = 4  # the data, then unit offsets on the three references
@@ -177,19 +119,29 @@ def horizon_riccati(ad, bd, cd, a_fast, b_fast, c, xi0, z0, ref, w, dt, p_term, 
                 ptil[a, b] = pk[a, b]
             for i in range(N_Z):
                 ptil[a, TRACKED[i]] -= dt * pk[a, N_XI + i]
-        for a in range(N_X):  # xa = ptil Ad, y = ptil Bd
-            for b in range(N_XI):
-                xa[a, b] = 0.0
-            for i in range(N_ACT):
-                y[a, i] = ptil[a, N_FAST + i] * db[i]
+        for a in range(N_X):  # xa = ptil Ad, y = ptil Bd (accumulated in registers)
+            x0 = x1 = x2 = x3 = x4 = x5 = x6 = x7 = 0.0
+            y0 = ptil[a, N_FAST] * db[0]
+            y1 = ptil[a, N_FAST + 1] * db[1]
+            y2 = ptil[a, N_FAST + 2] * db[2]
             for e in range(N_FAST):
                 pae = ptil[a, e]
-                for b in range(N_XI):
-                    xa[a, b] += pae * ad[e, b]
-                for i in range(N_ACT):
-                    y[a, i] += pae * bd[e, i]
-            for i in range(N_ACT):
-                xa[a, N_FAST + i] += ptil[a, N_FAST + i] * da[i]
+                x0 += pae * ad[e, 0]
+                x1 += pae * ad[e, 1]
+                x2 += pae * ad[e, 2]
+                x3 += pae * ad[e, 3]
+                x4 += pae * ad[e, 4]
+                x5 += pae * ad[e, 5]
+                x6 += pae * ad[e, 6]
+                x7 += pae * ad[e, 7]
+                y0 += pae * bd[e, 0]
+                y1 += pae * bd[e, 1]
+                y2 += pae * bd[e, 2]
+            xa[a, 0], xa[a, 1], xa[a, 2], xa[a, 3], xa[a, 4] = x0, x1, x2, x3, x4
+            xa[a, 5] = x5 + ptil[a, N_FAST] * da[0]
+            xa[a, 6] = x6 + ptil[a, N_FAST + 1] * da[1]
+            xa[a, 7] = x7 + ptil[a, N_FAST + 2] * da[2]
+            y[a, 0], y[a, 1], y[a, 2] = y0, y1, y2
         for a in range(N_XI):  # xt = X_xi - dt C' X_z, X = [xa, P_z]; yt likewise from y
             for b in range(N_XI):
                 xt[a, b] = xa[a, b]
@@ -205,18 +157,41 @@ def horizon_riccati(ad, bd, cd, a_fast, b_fast, c, xi0, z0, ref, w, dt, p_term, 
                 xt[t, N_XI + b] -= dt * pk[N_XI + i, N_XI + b]
             for b in range(N_ACT):
                 yt[t, b] -= dt * y[N_XI + i, b]
-        for i in range(N_ACT):  # huu = R + Gamma' P Gamma, hux = S' + Gamma' P Phi
-            for j in range(N_ACT):
-                huu[i, j] = r[i, j] + db[i] * yt[N_FAST + i, j]
-            for b in range(N_X):
-                hux[i, b] = st[i, b] + db[i] * xt[N_FAST + i, b]
-        for e in range(N_FAST):
-            for i in range(N_ACT):
+        for i in range(N_ACT):  # huu = R + Gamma' P Gamma, hux = S' + Gamma' P Phi (rows in registers)
+            dbi = db[i]
+            u0 = r[i, 0] + dbi * yt[N_FAST + i, 0]
+            u1 = r[i, 1] + dbi * yt[N_FAST + i, 1]
+            u2 = r[i, 2] + dbi * yt[N_FAST + i, 2]
+            h0 = st[i, 0] + dbi * xt[N_FAST + i, 0]
+            h1 = st[i, 1] + dbi * xt[N_FAST + i, 1]
+            h2 = st[i, 2] + dbi * xt[N_FAST + i, 2]
+            h3 = st[i, 3] + dbi * xt[N_FAST + i, 3]
+            h4 = st[i, 4] + dbi * xt[N_FAST + i, 4]
+            h5 = st[i, 5] + dbi * xt[N_FAST + i, 5]
+            h6 = st[i, 6] + dbi * xt[N_FAST + i, 6]
+            h7 = st[i, 7] + dbi * xt[N_FAST + i, 7]
+            h8 = st[i, 8] + dbi * xt[N_FAST + i, 8]
+            h9 = st[i, 9] + dbi * xt[N_FAST + i, 9]
+            h10 = st[i, 10] + dbi * xt[N_FAST + i, 10]
+            for e in range(N_FAST):
                 bei = bd[e, i]
-                for j in range(N_ACT):
-                    huu[i, j] += bei * yt[e, j]
-                for b in range(N_X):
-                    hux[i, b] += bei * xt[e, b]
+                u0 += bei * yt[e, 0]
+                u1 += bei * yt[e, 1]
+                u2 += bei * yt[e, 2]
+                h0 += bei * xt[e, 0]
+                h1 += bei * xt[e, 1]
+                h2 += bei * xt[e, 2]
+                h3 += bei * xt[e, 3]
+                h4 += bei * xt[e, 4]
+                h5 += bei * xt[e, 5]
+                h6 += bei * xt[e, 6]
+                h7 += bei * xt[e, 7]
+                h8 += bei * xt[e, 8]
+                h9 += bei * xt[e, 9]
+                h10 += bei * xt[e, 10]
+            huu[i, 0], huu[i, 1], huu[i, 2] = u0, u1, u2
+            hux[i, 0], hux[i, 1], hux[i, 2], hux[i, 3], hux[i, 4], hux[i, 5] = h0, h1, h2, h3, h4, h5
+            hux[i, 6], hux[i, 7], hux[i, 8], hux[i, 9], hux[i, 10] = h6, h7, h8, h9, h10
         # v = P phi_k + p_{k+1} (phi_k's actuator rows are zero)
         for a in range(N_X):
             acc = pv[a, 0]
@@ -251,17 +226,26 @@ def horizon_riccati(ad, bd, cd, a_fast, b_fast, c, xi0, z0, ref, w, dt, p_term, 
                 acc += dq[a, j] * ref[k, j]
                 hx[a, 1 + j] = dq[a, j]
             hx[a, 0] = acc
+            c0, c1, c2, c3 = acc, hx[a, 1], hx[a, 2], hx[a, 3]  # the four columns in registers
             if a >= N_XI:
-                for b in range(ncol):
-                    hx[a, b] += v[a, b]
-                continue
-            if a >= N_FAST:
-                for b in range(ncol):
-                    hx[a, b] += da[a - N_FAST] * vt[a, b]
-            for e in range(N_FAST):
-                aea = ad[e, a]
-                for b in range(ncol):
-                    hx[a, b] += aea * vt[e, b]
+                c0 += v[a, 0]
+                c1 += v[a, 1]
+                c2 += v[a, 2]
+                c3 += v[a, 3]
+            else:
+                if a >= N_FAST:
+                    d = da[a - N_FAST]
+                    c0 += d * vt[a, 0]
+                    c1 += d * vt[a, 1]
+                    c2 += d * vt[a, 2]
+                    c3 += d * vt[a, 3]
+                for e in range(N_FAST):
+                    aea = ad[e, a]
+                    c0 += aea * vt[e, 0]
+                    c1 += aea * vt[e, 1]
+                    c2 += aea * vt[e, 2]
+                    c3 += aea * vt[e, 3]
+            hx[a, 0], hx[a, 1], hx[a, 2], hx[a, 3] = c0, c1, c2, c3
         chol3(huu, chol)
         chol3_solve(chol, hux, sol_x)  # Huu^-1 hux
         chol3_solve(chol, hu, sol_u)  # Huu^-1 hu
@@ -273,22 +257,39 @@ def horizon_riccati(ad, bd, cd, a_fast, b_fast, c, xi0, z0, ref, w, dt, p_term, 
         # P = Q + Phi' P Phi - hux' Huu^-1 hux, upper triangle: Phi' P Phi = [[Ad' xt_xi, Ad' xt_z],
         # [(P Phi)_z,xi, P_zz]], its xi-z block taken as the transpose of the z-xi one (xa's z rows).
         # Every term read is already formed (xt, xa, q, hux), or (zz) the entry itself: P is updated in place.
-        for a in range(N_X):
-            for b in range(a, N_X):
-                if a < N_XI and b < N_XI:
+        for a in range(N_X):  # (blocks without branches: xi-xi, xi-z, z-z; each entry's sum in the same order)
+            h0, h1, h2 = hux[0, a], hux[1, a], hux[2, a]
+            if a < N_XI:
+                a0, a1, a2, a3, a4 = ad[0, a], ad[1, a], ad[2, a], ad[3, a], ad[4, a]
+                for b in range(a, N_XI):
                     acc = q[a, b]
                     if a >= N_FAST:
                         acc += da[a - N_FAST] * xt[a, b]
-                    for e in range(N_FAST):
-                        acc += ad[e, a] * xt[e, b]
-                elif a < N_XI:
+                    acc += a0 * xt[0, b]
+                    acc += a1 * xt[1, b]
+                    acc += a2 * xt[2, b]
+                    acc += a3 * xt[3, b]
+                    acc += a4 * xt[4, b]
+                    acc -= h0 * sol_x[0, b]
+                    acc -= h1 * sol_x[1, b]
+                    acc -= h2 * sol_x[2, b]
+                    pk[a, b] = acc
+                    pk[b, a] = acc
+                for b in range(N_XI, N_X):
                     acc = q[a, b] + xa[b, a]
-                else:
+                    acc -= h0 * sol_x[0, b]
+                    acc -= h1 * sol_x[1, b]
+                    acc -= h2 * sol_x[2, b]
+                    pk[a, b] = acc
+                    pk[b, a] = acc
+            else:
+                for b in range(a, N_X):
                     acc = q[a, b] + pk[a, b]
-                for i in range(N_ACT):
-                    acc -= hux[i, a] * sol_x[i, b]
-                pk[a, b] = acc
-                pk[b, a] = acc
+                    acc -= h0 * sol_x[0, b]
+                    acc -= h1 * sol_x[1, b]
+                    acc -= h2 * sol_x[2, b]
+                    pk[a, b] = acc
+                    pk[b, a] = acc
             for b in range(ncol):  # p = hx - hux' Huu^-1 hu
                 acc = hx[a, b]
                 for i in range(N_ACT):
@@ -310,14 +311,21 @@ def horizon_riccati(ad, bd, cd, a_fast, b_fast, c, xi0, z0, ref, w, dt, p_term, 
     uk = np.empty((N_ACT, ncol))
     xn = np.empty((N_XI, ncol))
     for k in range(n):
-        for i in range(N_ACT):
-            for j in range(ncol):
-                acc = ffs[k, i, j]
-                for e in range(N_XI):
-                    acc += gains[k, i, e] * xi[e, j]
-                for e in range(N_Z):
-                    acc += gains[k, i, N_XI + e] * z[e, j]
-                uk[i, j] = acc
+        for i in range(N_ACT):  # the four columns' sums interleaved (each in its own order)
+            c0, c1, c2, c3 = ffs[k, i, 0], ffs[k, i, 1], ffs[k, i, 2], ffs[k, i, 3]
+            for e in range(N_XI):
+                g = gains[k, i, e]
+                c0 += g * xi[e, 0]
+                c1 += g * xi[e, 1]
+                c2 += g * xi[e, 2]
+                c3 += g * xi[e, 3]
+            for e in range(N_Z):
+                g = gains[k, i, N_XI + e]
+                c0 += g * z[e, 0]
+                c1 += g * z[e, 1]
+                c2 += g * z[e, 2]
+                c3 += g * z[e, 3]
+            uk[i, 0], uk[i, 1], uk[i, 2], uk[i, 3] = c0, c1, c2, c3
         for i in range(N_ACT):
             u[k, i] = uk[i, 0]
             rates[k, i] = (uk[i, 0] - xi[N_FAST + i, 0]) / tau[i]
@@ -325,13 +333,20 @@ def horizon_riccati(ad, bd, cd, a_fast, b_fast, c, xi0, z0, ref, w, dt, p_term, 
                 du[N_ACT * k + i, j] = uk[i, 1 + j]
                 drates[N_ACT * k + i, j] = (uk[i, 1 + j] - xi[N_FAST + i, 1 + j]) / tau[i]
         for a in range(N_FAST):
-            for j in range(ncol):
-                acc = cd[a] if j == 0 else 0.0
-                for e in range(N_XI):
-                    acc += ad[a, e] * xi[e, j]
-                for i in range(N_ACT):
-                    acc += bd[a, i] * uk[i, j]
-                xn[a, j] = acc
+            c0, c1, c2, c3 = cd[a], 0.0, 0.0, 0.0
+            for e in range(N_XI):
+                g = ad[a, e]
+                c0 += g * xi[e, 0]
+                c1 += g * xi[e, 1]
+                c2 += g * xi[e, 2]
+                c3 += g * xi[e, 3]
+            for i in range(N_ACT):
+                g = bd[a, i]
+                c0 += g * uk[i, 0]
+                c1 += g * uk[i, 1]
+                c2 += g * uk[i, 2]
+                c3 += g * uk[i, 3]
+            xn[a, 0], xn[a, 1], xn[a, 2], xn[a, 3] = c0, c1, c2, c3
         for i in range(N_ACT):
             for j in range(ncol):
                 xn[N_FAST + i, j] = da[i] * xi[N_FAST + i, j] + db[i] * uk[i, j]
