@@ -156,7 +156,8 @@ def test_truth_generator_draws_jsbsims_deviates_and_flies_its_sample_path(trim):
 def test_jsbsims_sample_path_replayed_into_the_truth_model_moves_it_alike(trim, derivatives_for):
     """JSBSim's own turbulence (velocity and rate gusts) flown by the truth model sample by sample, surfaces
     held for 1.5 s: the turbulence's effect (turbulent minus still-air run of each plant) agrees in alpha, beta,
-    P, Q, R and nz. Measured: correlation 0.997-1.000 (nz 0.984), RMS ratio truth/JSBSim 0.91 (P) to 1.01. Before the
+    P, Q, R and nz. Measured: correlation 0.999-1.000 (nz 0.985), RMS ratio truth/JSBSim 0.96 (R) to 1.01 (P 0.99;
+    0.91 with the trim's airspeed derivatives, before speed_derivatives_at). Before the
     u-gust's airspeed terms (aircraft.atmosphere.speed_derivatives) Q correlated at 0.38 and nz lacked about
     half its response; with Yeager's pitch-gust sign on one plant only, Q correlated at -0.2."""
     steps = 600
@@ -172,7 +173,7 @@ def test_jsbsims_sample_path_replayed_into_the_truth_model_moves_it_alike(trim, 
         corr = np.corrcoef(ej[:, col], et[:, col])[0, 1]
         ratio = et[:, col].std() / ej[:, col].std()
         print(f"{name}: correlation {corr:.3f}, RMS ratio {ratio:.2f}")
-        assert corr > (0.98 if name == "nz" else 0.99) and 0.85 < ratio < 1.15, (name, corr, ratio)
+        assert corr > (0.98 if name == "nz" else 0.99) and 0.93 < ratio < 1.07, (name, corr, ratio)
 
 
 def test_a_tail_gust_moves_both_plants_alike(trim, derivatives_for):
