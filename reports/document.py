@@ -33,6 +33,9 @@ class Table:
     note: str = ""  # a line under the table
     css: str = ""  # a class of the whole table ("matrix": the first page's summary)
     widths: list = field(default_factory=list)  # column widths in % of the page (empty: the layout's own)
+    # False: the PDF prints the caption and a line saying where the rows are (the HTML report), not the rows:
+    # for a long appendix table read on screen if at all (WeasyPrint lays a table cell out in ~3 ms)
+    in_print: bool = True
 
     def cells(self) -> list[list[Cell]]:
         return [[c if isinstance(c, Cell) else Cell(str(c)) for c in row] for row in self.rows]

@@ -1,5 +1,6 @@
 """The report's provenance appendix: versions, the runs, every setting run.json records (common and
-differing), the trims, the derivative set and the controller's timing."""
+differing), the trims, the derivative set and the controller's timing. The settings and timing tables
+(~1,900 cells, ~18 pages, ~5 s of the PDF's CPU) are in the HTML only: the PDF names them and says so."""
 
 from __future__ import annotations
 
@@ -48,9 +49,10 @@ def provenance_section(runs: list[dict], cases: list[dict], plants: list[str]) -
     sec.add(Section("Settings", [
         "Every setting the runs' run.json records (scenario: condition, commands, failures, controller, plant, "
         "sensors, atmosphere, criteria; the controller's resolved settings; other streams' tables), flattened.",
-        Table(["setting", "value"], common, "Settings common to all runs in this report.", widths=[38, 62]),
+        Table(["setting", "value"], common, "Settings common to all runs in this report.", widths=[38, 62],
+              in_print=False),
         Table(["setting", "value", "runs"], differ or [["—", "no setting differs between the runs", "—"]],
-              "Settings that differ between the runs.", widths=[30, 30, 40])]))
+              "Settings that differ between the runs.", widths=[30, 30, 40], in_print=False)]))
     trim_cols = []  # distinct trims: (header, info)
     for r in runs:
         if r["info"].get("trim") and not any(r["info"]["trim"] == i["trim"] and r["plant"] == p
@@ -96,7 +98,8 @@ def provenance_section(runs: list[dict], cases: list[dict], plants: list[str]) -
                            Cell(_fmt(st["p95"], ".3f"), num=True), Cell(_fmt(st["max"], ".3f"), num=True)])
     if timing:
         sec.add(Section("Controller timing", [Table(["run", "plant", "stage", "median", "p95", "max"], timing,
-                                                    "Controller timing per step (wall ms, from the runs).")]))
+                                                    "Controller timing per step (wall ms, from the runs).",
+                                                    in_print=False)]))
     return sec
 
 

@@ -76,12 +76,14 @@ def _kind(block) -> str:
     return "paragraph"
 
 
-def render_html(doc: Document) -> str:
+def render_html(doc: Document, for_print: bool = False) -> str:
+    """The document as one self-contained HTML page; ``for_print``: the HTML the PDF is laid out from
+    (a table with ``in_print`` False shows its caption and a line saying where its rows are)."""
     toc = number_document(doc)
     env = jinja2.Environment(loader=jinja2.PackageLoader("reports", "templates"), autoescape=True,
                              trim_blocks=True, lstrip_blocks=True)
     env.filters["kind"] = _kind
-    return env.get_template("document.html").render(doc=doc, toc=toc)
+    return env.get_template("document.html").render(doc=doc, toc=toc, for_print=for_print)
 
 
 def write_pdf(html: str, pdf_path: Path, base_dir: Path, workers: int = 1) -> Path | None:
@@ -193,4 +195,16 @@ def render_document(doc: Document, out_dir: Path, stem: str = "report", workers:
     if not pdf:
         return html_path, None
     say("laying out the PDF")
+    if any(not b.in_print for b in _blocks(doc) if isinstance(b, Table)):
+        html = render_html(doc, for_print=True)
     return html_path, write_pdf(html, out_dir / f"{stem}.pdf", out_dir, workers)
+
+
+def _blocks(doc: Document):
+    """Every block of the document, nested sections' included."""
+    stack = list(doc.front) + list(doc.sections)
+    while stack:
+        b = stack.pop()
+        yield b
+        if isinstance(b, Section):
+            stack.extend(b.blocks)

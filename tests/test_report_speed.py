@@ -244,3 +244,23 @@ def test_a_forked_figure_worker_starts_its_own_mathtext_parser():
     plots.png_b64(fig)  # this process's parser now holds laid-out glyphs (FreeType fonts)
     assert plots.AggCanvas._mathtext is not None
     assert pool.run_ordered(_parser_in_child, [1, 2], {}, workers=2) == [True, True]
+
+
+def test_a_table_not_in_print_is_in_the_html_and_only_named_in_the_pdf(tmp_path):
+    pytest.importorskip("weasyprint")
+    from pypdf import PdfReader
+    from reports.document import Document, Section, Table
+    from reports.render import render_document
+    rows = [[f"setting.{i}", f"value-{i}"] for i in range(40)]
+    doc = Document("Print test", [], [], [Section("A", ["Before.", Table(["setting", "value"], rows, "Long table.",
+                                                                         in_print=False),
+                                                    Table(["x"], [["kept-row"]], "Short table.")])], "GEN")
+    html, pdf = render_document(doc, tmp_path, workers=1)
+    page = html.read_text()
+    assert "value-39" in page and "Not printed" not in page  # the HTML: every row, no note
+    if pdf is None:
+        pytest.skip("WeasyPrint cannot run here")
+    text = "\n".join(p.extract_text() for p in PdfReader(str(pdf)).pages)
+    assert "Table 1. Long table." in text and "Table 2. Short table." in text and "kept-row" in text
+    assert "Not printed: 40 rows of 2 columns (setting, value), in the HTML report." in text
+    assert "value-" not in text
