@@ -63,23 +63,45 @@ def _draw_cost(state: dict, key: tuple) -> float:
     return float(sum(len(r["df"]) for r in scenario_runs(state["by_name"][name], state["plants"])))
 
 
-def build_document(runs: list[dict], generated: str, workers: int = 1) -> Document:
+def _in_order(cases: list[dict]) -> list[dict]:
+    return sorted(cases, key=lambda c: GROUP_ORDER.index(c["group"]) if c["group"] in GROUP_ORDER else len(GROUP_ORDER))
+
+
+def draw_scenario(runs: list[dict], plants: list[str]) -> list:
+    """The figures of one scenario from its runs alone (every run of it, in the report's order; ``plants``:
+    the report's): those build_document draws for it among all the runs (reports.early: validate draws
+    them while its other runs fly)."""
+    name = runs[0]["scenario"]
+    if any(r["scenario"] != name for r in runs):
+        raise ValueError(f"draw_scenario: runs of several scenarios given ({name}, ...)")
+    cases = _in_order(assign_cases(runs))
+    return _draw({"runs": runs, "plants": plants, "by_name": {name: cases}}, ("scenario", name))
+
+
+def build_document(runs: list[dict], generated: str, workers: int = 1, drawn: dict | None = None) -> Document:
     """The report as a Document; its figures (the slow part) drawn by ``workers`` processes
-    (reports.pool: the same bytes whatever the count)."""
+    (reports.pool: the same bytes whatever the count). ``drawn``: scenario name -> (its run folders,
+    its figures) drawn already (reports.early); used where the folders are exactly this report's
+    runs of that scenario, in order."""
     cases = assign_cases(runs)
     plants = sorted({r["plant"] for r in runs}, key=plant_key)
-    cases.sort(key=lambda c: GROUP_ORDER.index(c["group"]) if c["group"] in GROUP_ORDER else len(GROUP_ORDER))
+    cases = _in_order(cases)
     overall = front.overall_line(cases, plants, verdicts.banner_lines(cases, plants))
     scen_names = list(dict.fromkeys(c["scenario"] for c in cases))
     state = {"runs": runs, "plants": plants,
              "by_name": {name: [c for c in cases if c["scenario"] == name] for name in scen_names}}
-    keys = [("scenario", name) for name in scen_names] + [("extensions", None)]
+    ready = {}
+    for name, (dirs, figs) in (drawn or {}).items():
+        if name in state["by_name"] and list(dirs) == [Path(r["path"]) for r in runs if r["scenario"] == name]:
+            ready[("scenario", name)] = figs
+    keys = [("scenario", name) for name in scen_names if ("scenario", name) not in ready] + [("extensions", None)]
     gc.collect()  # the loaded runs (~130,000 objects) out of the collector's way while the figures are drawn:
     gc.freeze()  # each figure's collections (and the forked workers', which inherit the heap) skip them (~9 % CPU)
     try:
         drawn = dict(zip(keys, pool.run_ordered(_draw, keys, state, workers, cost=lambda k: _draw_cost(state, k))))
     finally:
         gc.unfreeze()
+    drawn.update(ready)
     body = Section("Scenarios", ["One page per scenario: its key figures, each marked with the verdicts judged on "
                                  "what it draws (paper runs: the paper's figure numbers and reference lines), then "
                                  "its verdicts (rows passing on every plant folded), plant agreement, and comparisons "
@@ -109,19 +131,22 @@ def build_document(runs: list[dict], generated: str, workers: int = 1) -> Docume
 
 
 def build_report(run_dirs: list[Path], out_dir: Path, generated: str | None = None,
-                 workers: int | None = None, pdf: bool = True, progress=None) -> tuple[Path, Path | None]:
+                 workers: int | None = None, pdf: bool = True, progress=None, early=None) -> tuple[Path, Path | None]:
     """Write report.html and report.pdf into out_dir; return their paths (pdf None if WeasyPrint
     cannot run on this machine, the reason on stderr, or if ``pdf`` is False). ``workers``: processes
     drawing the figures and laying the PDF out (default: the CPUs this process may use; the HTML's bytes
     and the PDF's pages do not depend on it). ``progress``: called with a line as each stage starts
-    (loading, figures, HTML, PDF), or None."""
+    (loading, figures, HTML, PDF), or None. ``early``: a reports.early.Drawn (runs loaded and figures drawn
+    while validate flew), or None."""
     say = progress or (lambda line: None)
     if not run_dirs:
         raise ReportInputError("no run folders given")
-    say(f"loading {len(run_dirs)} run folders")
-    runs = [load_run(Path(p)) for p in run_dirs]
+    loaded = early.runs if early else {}
+    say(f"loading {sum(Path(p) not in loaded for p in run_dirs)} run folders")
+    runs = [loaded[Path(p)] if Path(p) in loaded else load_run(Path(p)) for p in run_dirs]
     generated = generated or dt.datetime.now().strftime("%Y-%m-%d %H:%M")
     workers = pool.default_workers() if workers is None else workers
-    say(f"drawing the figures ({workers} worker process{'es' if workers > 1 else ''})")
-    doc = build_document(runs, generated, workers)
+    ahead = f"; {len(early.figures)} scenarios drawn while the runs flew" if early and early.figures else ""
+    say(f"drawing the figures ({workers} worker process{'es' if workers > 1 else ''}{ahead})")
+    doc = build_document(runs, generated, workers, early.figures if early else None)
     return render_document(doc, Path(out_dir), "report", workers, pdf=pdf, progress=say)

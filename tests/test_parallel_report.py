@@ -124,3 +124,27 @@ def test_ctrl_c_while_figures_are_drawn_ends_the_workers_at_once():
         signal.signal(signal.SIGALRM, previous)
     assert time.monotonic() - t0 < 10  # not the 30-s parts
     assert not multiprocessing.active_children()
+
+
+def test_figures_drawn_while_validate_flies_are_the_report_s_own(short_runs, monkeypatch):
+    """reports.early: each scenario drawn from its own runs as they end gives the HTML of the whole build;
+    the report then draws only what was not drawn (or was drawn from other folders)."""
+    from reports import figures
+    from reports.early import EarlyFigures
+    whole = render_html(build_document([load_run(d) for d in short_runs], "TEST", workers=1))
+    early = EarlyFigures(["truth", "jsbsim"])
+    for name in ("alpha-pulse", "vv-roll-rudder-failure"):
+        early.scenario_done(name, [d for d in short_runs if d.parent.name == name])
+    early.scenario_done("alpha-pulse-sensors", [short_runs[0].parent.parent / "nowhere"])  # fails: left out
+    drawn = early.finish(wait=True)
+    assert set(drawn.figures) == {"alpha-pulse", "vv-roll-rudder-failure"}
+
+    def no_drawing(*args, **kwargs):
+        raise AssertionError("a scenario drawn again")
+    monkeypatch.setattr(figures, "scenario_figures", no_drawing)
+    runs = [drawn.runs[d] for d in short_runs]  # the runs the thread loaded (and assign_cases marked)
+    assert render_html(build_document(runs, "TEST", workers=1, drawn=drawn.figures)) == whole
+    # drawn from other folders than the report's (here: the truth run alone): drawn again
+    other = {"alpha-pulse": ((short_runs[2],), drawn.figures["alpha-pulse"][1])}
+    with pytest.raises(AssertionError, match="drawn again"):
+        build_document([load_run(d) for d in short_runs], "TEST", workers=1, drawn=other)

@@ -144,7 +144,9 @@ def test_validate_only_no_report_no_pdf(monkeypatch, tmp_path, capsys):
                      "vv-roll-rudder-failure-no-limiter", "vv-roll-rudder-failure-unknown"], flown
     # 10 runs of the paper's law, 6 of the roll's law variants (harness.cli.validate.LAW_VARIANTS: their labels,
     # vv-roll-rudder-failure+law=lqr etc., match the pattern; alpha-pulse+law=lqr does not match alpha-pulse)
-    assert "in 16 run(s)" in out and reported == [{"workers": 2, "pdf": False, "progress": reported[0]["progress"]}]
+    assert "in 16 run(s)" in out and reported == [{"workers": 2, "pdf": False, "progress": reported[0]["progress"],
+                                                   "early": reported[0]["early"]}]
+    assert reported[0]["early"].figures == {}  # the fake run.json files load as no run: nothing drawn ahead
     assert main(["validate", "--out", str(tmp_path / "c"), "--only", "*+law=lqr", "--no-report"]) == 0
     assert "in 6 run(s)" in capsys.readouterr().out  # the LQ baseline on the paper's three scenarios
     assert main(["validate", "--out", str(tmp_path / "b"), "--only", "beta-pulse", "--no-report"]) == 0

@@ -10,11 +10,12 @@ from harness.cli.args import UserError
 
 
 def build_report_into(run_dirs: list[Path], out: Path, workers: int | None = None, pdf: bool = True,
-                      progress=None) -> tuple[Path, Path | None]:
+                      progress=None, early=None) -> tuple[Path, Path | None]:
     """build_report into a fresh temporary folder beside ``out``, then each file renamed into ``out``:
     an earlier report is replaced whole or not at all (never a half-written PDF). ``workers``:
     processes drawing the figures (default: the CPUs available); ``pdf``: False for the HTML alone;
-    ``progress``: called with a line as each stage starts (reports.build.build_report)."""
+    ``progress``: called with a line as each stage starts (reports.build.build_report); ``early``: what
+    validate drew while it flew (reports.early.Drawn) or None."""
     import shutil
     import tempfile
 
@@ -23,7 +24,7 @@ def build_report_into(run_dirs: list[Path], out: Path, workers: int | None = Non
     rundir.ensure_folder(out)
     tmp = Path(tempfile.mkdtemp(prefix=".report-", dir=out))
     try:
-        built = build_report(run_dirs, tmp, workers=workers, pdf=pdf, progress=progress)
+        built = build_report(run_dirs, tmp, workers=workers, pdf=pdf, progress=progress, early=early)
         final = []
         for path in built:
             if path is None:  # no PDF (--no-pdf, or none on this machine: build_report said why)

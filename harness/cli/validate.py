@@ -170,11 +170,17 @@ def _validate(args, out: Path, jobs) -> int:
         return judged[r.out_dir]
     width = max(len(j.scenario.label or j.scenario.name) for j in jobs)
     display = ValidateProgress(jobs, _validate_summary if args.verbose else lambda r: run_line(r, verdicts(r), width))
+    on_done, early = display.on_done, None
+    if not args.no_report:  # each scenario's figures drawn as soon as its runs have ended, beside the flying
+        from reports.early import EarlyFigures
+        early = EarlyFigures(list(dict.fromkeys(j.plant for j in jobs)))
+        on_done = _drawing_when_done(jobs, early, display.on_done)
     try:
         outcome = run_jobs(jobs, args.workers, force=args.force, on_start=display.on_start,
-                           on_progress=display.on_progress, on_done=display.on_done)
+                           on_progress=display.on_progress, on_done=on_done)
     finally:
         display.close()
+        drawn = early.finish() if early else None
     results = outcome.results
     # the ablation gates only on its own claim; "beyond the paper" runs never gate
     gating = [c for r in results for c in gating_failures(verdicts(r))]
@@ -188,7 +194,7 @@ def _validate(args, out: Path, jobs) -> int:
     if reportable and not args.no_report:
         t0 = time.monotonic()
         html, pdf = build_report_into(reportable, out / "report", workers=args.workers, pdf=not args.no_pdf,
-                                      progress=report_progress(t0))
+                                      progress=report_progress(t0), early=drawn)
         print(f"report: {html}\n        {pdf or ('no PDF (--no-pdf)' if args.no_pdf else 'no PDF (see above)')}"
               f"  ({time.monotonic() - t0:.0f} s)")
     errors = [r for r in results if r.status == "error"]
@@ -202,6 +208,23 @@ def _validate(args, out: Path, jobs) -> int:
     if outcome.interrupted:
         return 130
     return 1 if errors or (args.strict and gating) else 0
+
+
+def _drawing_when_done(jobs, early, on_done):
+    """run_jobs' on_done that also hands a scenario to ``early`` once every run of it has ended with a run
+    folder the report can read (its folders in job order: the report's order)."""
+    of = {}
+    for i, j in enumerate(jobs):
+        of.setdefault(j.scenario.name, []).append(i)
+    ended = {}
+
+    def done(i, result):
+        on_done(i, result)
+        ended[i] = result
+        name = jobs[i].scenario.name
+        if all(k in ended for k in of[name]) and all((Path(ended[k].out_dir) / "run.json").exists() for k in of[name]):
+            early.scenario_done(name, [Path(ended[k].out_dir) for k in of[name]])
+    return done
 
 
 GATING_WORDS = "(gating: the paper's claims and general criteria of the paper's scenarios, the limiter ablation's claim)"
