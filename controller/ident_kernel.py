@@ -14,7 +14,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+from numba import njit, types
+from numba.np.linalg import _LAPACK
 
 from controller.compiled import interruptible
 
@@ -208,6 +209,31 @@ def _monitor(nu, channel_of, short, base, up, down, base_n, t_s, c, scale):
     return scale, fired[0], fired[1]
 
 
+#: LAPACK's real dgeev as numba binds it (numba.np.linalg, scipy's LAPACK): numba's own np.linalg.eigvals of a real
+#: matrix refuses complex eigenvalues, and its complex path (zgeev) costs 3x
+_DGEEV = _LAPACK().numba_ez_rgeev(types.float64)
+_KIND_D, _JOB_N = ord("d"), ord("N")
+
+
+@njit(cache=True)
+def _spectral_radius(a):
+    """max |lambda| of the real square matrix ``a`` (eigenvalues only, dgeev: numpy.linalg.eigvals's routine)."""
+    n = a.shape[0]
+    acpy = np.asfortranarray(a)
+    wr = np.empty(n)
+    wi = np.empty(n)
+    vl = np.empty(1)
+    vr = np.empty(1)
+    info = _DGEEV(_KIND_D, _JOB_N, _JOB_N, n, acpy.ctypes, n, wr.ctypes, wi.ctypes, vl.ctypes, 1, vr.ctypes, 1)
+    if info != 0:
+        raise ValueError("dgeev did not converge")
+    r = 0.0
+    for i in range(n):
+        r = max(r, math.hypot(wr[i], wi[i]))
+    acpy[0, 0] = vl[0] + vr[0]  # keep the buffers alive past the call (.ctypes does not)
+    return r
+
+
 @njit(cache=True)
 def _loop_radii(ad_own, bd_own, ad_old, bd_old, f, fz, tracked, dt):
     """The guard's closed-loop check (controller.model_guard.IdentifiedModel.closed_loop_check): the spectral
@@ -232,7 +258,7 @@ def _loop_radii(ad_own, bd_own, ad_old, bd_old, f, fz, tracked, dt):
                 mat[n + i, j] = -dt * axx[tracked[i], j]
             for j in range(m):
                 mat[n + i, n + j] = (1.0 if i == j else 0.0) - dt * axz[tracked[i], j]
-        out[k] = np.max(np.abs(np.linalg.eigvals(mat.astype(np.complex128))))
+        out[k] = _spectral_radius(mat)
     return out[0], out[1]
 
 

@@ -147,6 +147,14 @@ class IdentifiedModel:
         self._radius_bound = max(1.0 + MARGINAL, math.exp(self.cfg.guard_max_real_s_1_s * settings.dt_s))
         self.accepted_set = prior
         self._provenance = dataclasses.replace(prior.provenance, method="on-line identification (controller.identification)")
+        cfg = self.cfg
+        self._box = {}  # name -> (intact value, box in prior sd, bound): the plausibility rule of candidate()
+        for name in DERIVATIVES:
+            v0 = getattr(prior, name)
+            box = cfg.prior_box_sd if name in CONTROL_DERIVATIVES else cfg.airframe_box_sd
+            self._box[name] = (v0, box, box * max(cfg.prior_sd_fraction * abs(v0), cfg.prior_sd_floor))
+        self._sign = {name: math.copysign(1.0, getattr(prior, name)) for name in SIGNED}
+        self._scale = {name: max(abs(getattr(prior, name)), cfg.prior_sd_floor) for name in DERIVATIVES}
         self._tau_s = np.asarray(settings.actuator_tau_s, dtype=float)
         self._accepted_packed = (None, None)  # (set, design_kernel.pack(set)) of the last accepted set
         self.checked_set = prior  # the last set that passed the closed-loop check
@@ -169,16 +177,14 @@ class IdentifiedModel:
         fed = {name: (getattr(start, name) if name in held else values[name]) for name in names}
         projected = []
         for name in names:
-            v0 = getattr(self.prior, name)
-            box = self.cfg.prior_box_sd if name in CONTROL_DERIVATIVES else self.cfg.airframe_box_sd
-            bound = box * max(self.cfg.prior_sd_fraction * abs(v0), self.cfg.prior_sd_floor)
+            v0, box, bound = self._box[name]
             if abs(fed[name] - v0) > bound:
                 return None, GuardDecision(False, f"{channel}: implausible: {name} = {fed[name]:.4g}, more than "
                                                   f"{box:g} prior sd from the intact {v0:.4g}")
         for name in SIGNED:
             if name not in fed or name in held:
                 continue
-            sign = math.copysign(1.0, getattr(self.prior, name))
+            sign = self._sign[name]
             v = fed[name]
             if sign * v < 0.0:
                 if name in SIGNED_AIRFRAME:
@@ -275,8 +281,7 @@ class IdentifiedModel:
         frac = self.cfg.skip_check_fraction
         for ch in group:
             for name in CHANNEL_DERIVATIVES[ch]:
-                scale = max(abs(getattr(self.prior, name)), self.cfg.prior_sd_floor)
-                if abs(getattr(cand, name) - getattr(self.checked_set, name)) > frac * scale:
+                if abs(getattr(cand, name) - getattr(self.checked_set, name)) > frac * self._scale[name]:
                     return False
         return True
 

@@ -8,7 +8,9 @@ the noise (clean: no sensors and still air; else the turbulence severity), the p
 minimum over seeds of modes.csv's least damping ratio), per key derivative the time after the failure from
 which the estimate itself, and the law's value, stay within 10 % of the intact value around the plant's
 (median, and how many seeds within 1.5 s), and the rudder's travel over the last 1.5 s of the run (deg,
-max - min: does the law still drive a dead rudder). Then per seed: identified against never, paper claims.
+max - min: does the law still drive a dead rudder). Then per seed: identified against never and against the lower
+of never and the oracle (switch), paper claims; then every identified run below never: the claims it loses, with
+never's and the oracle's values.
 """
 
 from __future__ import annotations
@@ -51,6 +53,8 @@ def run_row(d: Path) -> dict:
     h = pd.read_csv(d / "history.csv", usecols=["t_s", "dr_deg"])
     late = h[h.t_s >= h.t_s.iloc[-1] - 1.5]
     row.update(status=info.get("status"), claims=sum(bool(c["passed"]) for c in paper), of=len(paper),
+               passed={c["claim_id"]: bool(c["passed"]) for c in paper},
+               values={c["claim_id"]: c["value"] for c in paper},
                damping=float(np.nanmin(modes.min_damping.values)) if len(modes) else math.nan,
                dr_travel_deg=float(late.dr_deg.max() - late.dr_deg.min()))
     ident = read_identification(d)
@@ -102,11 +106,14 @@ def tables(rows: list[dict]) -> str:
 
 
 def against_never(rows: list[dict]) -> str:
-    """Per (failure, noise, plant, estimator): in how many seeds identified passes at least never's claims, and
-    its least damping is at least never's minus 0.01."""
+    """Per (failure, noise, plant, estimator): in how many seeds identified passes at least never's claims, at
+    least the lower of never's and the oracle's (switch: an estimator that identified the failure exactly would
+    fly the oracle's law, so where the oracle is worse than never the shortfall is the law's, not the
+    estimator's), and its least damping is at least never's minus 0.01."""
     by = {(r["surface"], r["fraction"], r["noise"], r["plant"], r["seed"], r["mode"]): r for r in rows}
-    out = ["", "| failure | noise | plant | estimator | seeds with claims >= never's | seeds with least damping "
-           ">= never's - 0.01 | claims identified − never per seed |", "|---|---|---|---|---|---|---|"]
+    out = ["", "| failure | noise | plant | estimator | seeds with claims >= never's | seeds with claims >= "
+           "min(never's, switch's) | seeds with least damping >= never's - 0.01 | claims identified − never per seed "
+           "| identified − switch per seed |", "|---|---|---|---|---|---|---|---|---|"]
     keys = sorted({k[:4] for k in by}, key=lambda k: (k[0], k[1], k[2], k[3]))
     for s, frac, noise, plant in keys:
         for est in ("filter_error", "least_squares"):
@@ -116,11 +123,35 @@ def against_never(rows: list[dict]) -> str:
                      and (s, frac, noise, plant, seed, "never") in by]
             if not pairs:
                 continue
+            oracle = [by.get((s, frac, noise, plant, i["seed"], "switch")) for i, _ in pairs]
             c_ok = sum(i["claims"] >= n["claims"] for i, n in pairs)
+            o_ok = sum(i["claims"] >= min(n["claims"], o["claims"] if o else n["claims"])
+                       for (i, n), o in zip(pairs, oracle))
             d_ok = sum(i["damping"] >= n["damping"] - 0.01 for i, n in pairs)
             diffs = " ".join(f"{i['claims'] - n['claims']:+d}" for i, n in pairs)
+            o_diffs = " ".join(f"{i['claims'] - o['claims']:+d}" if o else "?" for (i, _), o in zip(pairs, oracle))
             out.append(f"| {failure_label(s, frac)} | {noise} | {plant} | {est} | {c_ok}/{len(pairs)} | "
-                       f"{d_ok}/{len(pairs)} | {diffs} |")
+                       f"{o_ok}/{len(pairs)} | {d_ok}/{len(pairs)} | {diffs} | {o_diffs} |")
+    return "\n".join(out)
+
+
+def worse_than_never(rows: list[dict]) -> str:
+    """Every identified run that passes fewer paper claims than never on the same seed: the claims it loses
+    (its value, never's and the oracle's, with the oracle's verdict), so a shortfall is traced to a number."""
+    by = {(r["surface"], r["fraction"], r["noise"], r["plant"], r["seed"], r["mode"]): r for r in rows}
+    out = ["", "| failure | noise | plant | seed | estimator | claims identified / never / switch | lost: value "
+           "(never; switch) |", "|---|---|---|---|---|---|---|"]
+    for key in sorted(k for k in by if k[5].startswith("identified")):
+        i = by[key]
+        n, o = by.get(key[:5] + ("never",)), by.get(key[:5] + ("switch",))
+        if n is None or i["claims"] >= n["claims"]:
+            continue
+        lost = [c for c in i["passed"] if n["passed"].get(c) and not i["passed"][c]]
+        cells = "; ".join(f"{c} {i['values'][c]:.3g} ({n['values'][c]:.3g}; "
+                          + (f"{o['values'][c]:.3g}{'' if o['passed'][c] else ' FAIL'}" if o else "?") + ")"
+                          for c in lost)
+        out.append(f"| {failure_label(key[0], key[1])} | {key[2]} | {key[3]} | {key[4]} | {i['mode'][12:-1]} | "
+                   f"{i['claims']} / {n['claims']} / {o['claims'] if o else '?'} | {cells} |")
     return "\n".join(out)
 
 
@@ -135,6 +166,7 @@ def main(argv=None) -> int:
         return 2
     print(tables(rows))
     print(against_never(rows))
+    print(worse_than_never(rows))
     return 0
 
 

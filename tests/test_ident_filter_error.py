@@ -268,6 +268,30 @@ def test_filter_error_detects_and_identifies_a_dead_rudder_in_turbulence():
         assert abs(log[-1][2]) < 0.25 * abs(intact.c_l_dr), (seed, log[-1])
 
 
+def test_study_tables_compare_against_never_and_the_oracle_and_name_the_lost_claims():
+    """reports.ident_study: a seed where identified passes fewer claims than never but as many as the oracle
+    (switch) counts as below never and not below min(never, switch); the lost claim is named with its value,
+    never's and the oracle's (with the oracle's FAIL)."""
+    from reports import ident_study as tables
+
+    def row(mode, seed, rates_ok, coupling_ok, rate, coupling):
+        return {"surface": "elevator", "fraction": 0.5, "noise": "light", "plant": "truth", "seed": seed, "mode": mode,
+                "claims": int(rates_ok) + int(coupling_ok), "damping": 0.29,
+                "passed": {"surface_rates_limited": rates_ok, "no_roll_coupling": coupling_ok},
+                "values": {"surface_rates_limited": rate, "no_roll_coupling": coupling}}
+    rows = [row("never", 0, True, True, 1.01, 0.03), row("switch", 0, False, True, 9.6, 0.04),
+            row("identified (filter_error)", 0, False, True, 9.1, 0.04),
+            row("never", 1, True, True, 1.01, 0.03), row("switch", 1, True, True, 1.02, 0.04),
+            row("identified (filter_error)", 1, True, False, 1.02, 0.055)]
+    line = next(ln for ln in tables.against_never(rows).splitlines() if "filter_error" in ln)
+    cells = [c.strip() for c in line.strip("|").split("|")]
+    assert cells[4:7] == ["0/2", "1/2", "2/2"] and cells[7] == "-1 -1" and cells[8] == "+0 -1"
+    lost = tables.worse_than_never(rows).splitlines()[3:]
+    assert len(lost) == 2
+    assert "surface_rates_limited 9.1 (1.01; 9.6 FAIL)" in lost[0] and "| 1 / 2 / 1 |" in lost[0]
+    assert "no_roll_coupling 0.055 (0.03; 0.04)" in lost[1] and "| 1 / 2 / 2 |" in lost[1]
+
+
 def test_study_flies_its_matrix_and_tabulates_it(tmp_path, capsys):
     """python -m harness.ident_study flies the asked cases (a folder that holds a finished run is kept), and
     python -m reports.ident_study tabulates them from the folders alone; bad lists exit 2 with one line."""
