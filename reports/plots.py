@@ -42,6 +42,10 @@ COMPACT_FONTS = {"font.size": 6.5, "axes.labelsize": 6.5, "axes.titlesize": 7.5,
                  "xtick.labelsize": 6, "ytick.labelsize": 6, "lines.linewidth": 1.0}
 LEFT_IN, RIGHT_IN, BOTTOM_IN, TITLE_IN, LEGEND_ROW_IN, PANEL_IN, GAP_IN = 0.55, 0.08, 0.32, 0.2, 0.105, 0.8, 0.07
 
+# zlib level of the PNGs: 3 is lossless like every level, and on the report's 143 scenario figures 7.6 ms a
+# figure and 6.79 MB against the default 6's 11.9 ms and 6.95 MB (9: 62 ms, 6.74 MB; docs/performance.md)
+PNG_COMPRESS_LEVEL = 3
+
 COMMAND_STYLE = {"pilot": {"color": "k", "ls": "-", "lw": 0.9, "drawstyle": "steps-post"},
                  "prefiltered": {"color": "0.45", "ls": (0, (5, 2)), "lw": 1.1},
                  "HQ model": {"color": "0.45", "ls": (0, (5, 2)), "lw": 1.1},
@@ -316,5 +320,5 @@ def png_b64(fig: Figure, dpi: int = 100) -> str:
     if image.getextrema()[3][0] == 255:
         image = image.convert("RGB")
     buf = io.BytesIO()
-    image.save(buf, format="png", dpi=(dpi, dpi))
+    image.save(buf, format="png", dpi=(dpi, dpi), compress_level=PNG_COMPRESS_LEVEL)
     return base64.b64encode(buf.getvalue()).decode("ascii")

@@ -12,7 +12,8 @@ axis labels and legend words hundreds of times. :class:`CachedTextRenderer` keep
   units): the same glyph at a position a whole number of pixels away is the same bitmap moved by that
   many pixels (FreeType rasterises the outline after adding the translation, so a whole-pixel shift
   moves every coordinate by a multiple of 64), so it is drawn there without rasterising it again;
-- each non-math string's width, height and descent (matplotlib caches these per renderer only).
+- each non-math string's width, height and descent (matplotlib caches these per renderer only), and each
+  font's ascent, descent and line gap (``_get_font_height_metrics``, which Text asks the renderer for first).
 
 The pixels are the same as matplotlib's own renderer's (tests/test_report_speed.py compares them on
 the report's figures). Mathtext keeps going through the process's one parser (:class:`AggCanvas`), its
@@ -29,8 +30,11 @@ import os
 
 import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg, RendererAgg, get_hinting_flag
+from matplotlib.font_manager import fontManager, get_font
 from matplotlib.ft2font import RenderMode
 
+FONT_HEIGHT_TABLES = (("OS/2", "sTypoLineGap", "sTypoAscender", "sTypoDescender"),
+                      ("hhea", "lineGap", "ascent", "descent"))  # matplotlib's Text._get_layout's, in its order
 CACHE_LIMIT = 200_000  # entries per cache before it is emptied (a validate report needs ~5,000 glyphs)
 
 
@@ -40,12 +44,14 @@ class CachedTextRenderer(RendererAgg):
     layouts: dict = {}
     glyphs: dict = {}
     metrics: dict = {}
+    heights: dict = {}
 
     @classmethod
     def forget(cls) -> None:
         cls.layouts.clear()
         cls.glyphs.clear()
         cls.metrics.clear()
+        cls.heights.clear()
 
     @staticmethod
     def _bounded(cache: dict) -> dict:
@@ -78,6 +84,25 @@ class CachedTextRenderer(RendererAgg):
         if got is None:
             got = super().get_text_width_height_descent(s, prop, ismath)
             self._bounded(self.metrics)[key] = got
+        return got
+
+    def _get_font_height_metrics(self, prop):
+        """(ascent, descent, line gap) of prop's font in pixels, for Text._get_layout (matplotlib 3.11 asks the
+        renderer first: its own way finds the font file and reads its OS/2 or hhea table for every string).
+        The same arithmetic as matplotlib's, at the renderer's dpi (the figure's while it draws)."""
+        key = (prop.copy(), self.dpi)
+        got = self.heights.get(key)
+        if got is None:
+            font = get_font(fontManager._find_fonts_by_props(prop))
+            got = (None, None, None)
+            for table_name, gap_key, ascent_key, descent_key in FONT_HEIGHT_TABLES:
+                table = font.get_sfnt_table(table_name)
+                if table is None:
+                    continue
+                scale = 1 / font.get_sfnt_table("head")["unitsPerEm"] * prop.get_size_in_points() * self.dpi / 72
+                got = (table[ascent_key] * scale, -table[descent_key] * scale, table[gap_key] * scale)
+                break
+            self._bounded(self.heights)[key] = got
         return got
 
     def _draw_text_glyphs_and_boxes(self, gc, x, y, angle, glyphs, boxes):

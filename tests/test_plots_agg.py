@@ -51,6 +51,7 @@ def test_cached_text_draws_matplotlibs_own_pixels_cold_and_warm():
         assert int(np.abs(cached.astype(int) - own).max()) == 0, f"shift {shift}"
     assert counts[0] < counts[1] == counts[2] < counts[3]  # the same figure again: every glyph from the cache
     assert plots_agg.CachedTextRenderer.layouts and plots_agg.CachedTextRenderer.metrics
+    assert plots_agg.CachedTextRenderer.heights  # Text took the fonts' heights from the renderer
     assert any(not key[9] for key in plots_agg.CachedTextRenderer.glyphs)  # the non-antialiased text went through it
 
 

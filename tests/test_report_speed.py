@@ -164,16 +164,21 @@ def test_the_layout_cost_estimate_counts_cells_and_figures():
     assert pdf_parts._cost('<img src="x">') == pytest.approx(57.0 + 0.005 * 13)
 
 
-def test_the_pdf_takes_a_figures_png_data_as_it_is_the_same_bytes_weasyprint_would_compress():
+def test_the_pdf_takes_a_figures_png_data_as_it_is_the_same_image_weasyprint_would_compress():
     pytest.importorskip("weasyprint")
     from weasyprint.images import RasterImage
 
     from reports import render
+    import zlib
     png = base64.b64decode(plots.png_b64(_figure()))
-    weasyprints_own = RasterImage._get_png_data(Image.open(io.BytesIO(png)))
-    assert render._idat_of_rgb8_png(Image.open(io.BytesIO(png))) == weasyprints_own
+    weasyprints_own = RasterImage._get_png_data(Image.open(io.BytesIO(png)))  # recompressed at zlib's level 6
+    # the figures are compressed at plots.PNG_COMPRESS_LEVEL: other deflate bytes, the same filtered scanlines,
+    # so the same image in the PDF
+    assert zlib.decompress(render._idat_of_rgb8_png(Image.open(io.BytesIO(png)))) == zlib.decompress(weasyprints_own)
     with render.png_data_reused():
-        assert RasterImage._get_png_data(Image.open(io.BytesIO(png))) == weasyprints_own
+        reused = RasterImage._get_png_data(Image.open(io.BytesIO(png)))
+    assert reused == render._idat_of_rgb8_png(Image.open(io.BytesIO(png)))
+    assert zlib.decompress(reused) == zlib.decompress(weasyprints_own)
     assert RasterImage._get_png_data.__name__ == "_get_png_data"  # put back
     rgba = io.BytesIO()
     Image.new("RGBA", (4, 3), (1, 2, 3, 4)).save(rgba, format="png")
