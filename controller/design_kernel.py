@@ -128,6 +128,13 @@ def design_model_at(packed: np.ndarray, x_fast, theta_rad: float, phi_rad: float
     return Linearization(a=a, b=b, c=c), DiscreteModel(ad=ad, bd=bd, cd=cd, dt_s=dt_s)
 
 
+_warmed = False  # set once the kernels are compiled or loaded in this process (forked workers inherit it)
+
+
 def warm_up() -> None:
     """Compile (or load from numba's cache) the kernel now, not in the first control step."""
+    global _warmed
+    if _warmed:
+        return
     _model_at(np.zeros(N_PACKED), 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, np.ones(N_ACT), 0.01)
+    _warmed = True

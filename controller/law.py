@@ -120,6 +120,8 @@ class RecedingHorizonController:
         self._compiled = self._pointwise and settings.terminal_cost == "none"
         n = settings.horizon_steps
         self._mem = np.zeros(law_kernel.MEM_SIZE)
+        self._stage_w, self._no_terminal = self.lq.stage_w, self.lq._no_terminal
+        self._no_last = np.zeros(3)  # the first step's "last reference" (unused; writable: the kernel's one signature)
         self._ws = np.zeros(law_kernel.ws_size(n))
         self._ref_horizon = self._ws[law_kernel.REF:].reshape(n, 3)  # a view: this step's r_1..r_N
         self._cst = law_kernel.constants(settings.dt_s, pf.roll_tau_apply_s, pf.roll_tau_arrest_s, pf.alpha_tau_s,
@@ -192,12 +194,12 @@ class RecedingHorizonController:
         p, q, r, alpha, beta = fast
         last = self.last_reference
         ref, z = law_kernel.prepare(self._mem, self._ws, self._packed, self._powers, self._cst,
-                                    NO_RELAXATION if last is None else last, last is not None, p, q, r, alpha, beta,
+                                    self._no_last if last is None else last, last is not None, p, q, r, alpha, beta,
                                     state.theta_stab_rad, state.phi_stab_rad, *state.surfaces_rad, pilot.p_rad_s,
                                     pilot.alpha_stab_rad, pilot.beta_rad)
         t1 = time.perf_counter()
-        p_term, x_ss = self.lq._no_terminal
-        u, du, rates, drates, defl, ddefl, peak, finite = law_kernel.solve(self._mem, self._ws, self.lq.stage_w[roll_stick],
+        p_term, x_ss = self._no_terminal
+        u, du, rates, drates, defl, ddefl, peak, finite = law_kernel.solve(self._mem, self._ws, self._stage_w[roll_stick],
                                                                            p_term, x_ss, self._cst)
         horizon = HorizonSolution(u, du, rates, drates, defl, ddefl)
         t2 = time.perf_counter()
@@ -213,11 +215,16 @@ class RecedingHorizonController:
         t3 = time.perf_counter()
         relaxed = ref + lim.eps
         self.last_reference = relaxed
-        id_ms = self.identified.timings_ms if self.identified is not None else {"identify": 0.0, "guard": 0.0}
-        timings = {"linearize": 1e3 * (t1 - t0) - id_ms["identify"] - id_ms["guard"], "lq": 1e3 * (t2 - t1),
-                   "limiter": 1e3 * (t3 - t2), "lp_solve": lim.solve_ms, "total": 1e3 * (time.perf_counter() - t0),
-                   "identify": id_ms["identify"], "guard": id_ms["guard"], "identify_cpu": id_ms.get("identify_cpu", 0.0),
-                   "guard_cpu": id_ms.get("guard_cpu", 0.0)}
+        if self.identified is None:
+            timings = {"linearize": 1e3 * (t1 - t0), "lq": 1e3 * (t2 - t1), "limiter": 1e3 * (t3 - t2),
+                       "lp_solve": lim.solve_ms, "total": 1e3 * (time.perf_counter() - t0), "identify": 0.0,
+                       "guard": 0.0, "identify_cpu": 0.0, "guard_cpu": 0.0}
+        else:
+            id_ms = self.identified.timings_ms
+            timings = {"linearize": 1e3 * (t1 - t0) - id_ms["identify"] - id_ms["guard"], "lq": 1e3 * (t2 - t1),
+                       "limiter": 1e3 * (t3 - t2), "lp_solve": lim.solve_ms, "total": 1e3 * (time.perf_counter() - t0),
+                       "identify": id_ms["identify"], "guard": id_ms["guard"],
+                       "identify_cpu": id_ms.get("identify_cpu", 0.0), "guard_cpu": id_ms.get("guard_cpu", 0.0)}
         return ControlStep(t_s=state.t_s, command=SurfaceCommand(*horizon.u_rad[0].tolist()), pilot=pilot,
                            reference_prefiltered=ref, reference_relaxed=relaxed, limiter=lim, horizon=horizon,
                            integrators=z, model_failed=self.model_failed, timings_ms=timings, identification=ident)

@@ -143,11 +143,18 @@ def constants(dt_s: float, roll_tau_apply_s: float, roll_tau_arrest_s: float, al
                      *(float(t) for t in actuator_tau_s)])
 
 
+_warmed = False  # set once the kernels are compiled or loaded in this process (forked workers inherit it)
+
+
 def warm_up() -> None:
     """Compile (or load from numba's cache) both kernels now, not in the first control step."""
+    global _warmed
+    if _warmed:
+        return
     n = 2
     mem, ws = np.zeros(MEM_SIZE), np.zeros(ws_size(n))
     cst = constants(0.01, 0.8, 0.4, 0.5, 0.5, True, (0.05, 0.05, 0.05))
     prepare(mem, ws, np.zeros(N_PACKED), np.ones((4, n - 1)), cst, np.zeros(3), True, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
             0.0, 0.0, 0.0)
     solve(mem, ws, np.ones(N_RES), np.zeros((N_X, N_X)), np.zeros((N_X, 4)), cst)
+    _warmed = True

@@ -89,6 +89,22 @@ class HorizonLQ:
         off_stick[1] *= w.qdot_scale_without_roll_stick
         off_stick[2] *= w.rdot_scale_without_roll_stick
         self.wa2 = {True: np.tile(accel_w, n), False: np.tile(off_stick, n)}  # squared weights
+        wz2 = self.wz ** 2
+        self._condensed = False  # the stacked-horizon matrices of the dense reference: built on first use
+        base = np.concatenate([self.wt[:3] ** 2, wz2[:3], self.wd[:3] ** 2])
+        self.stage_w = {rs: np.concatenate([base, self.wa2[rs][:5]]) for rs in (True, False)}  # controller.terminal order
+        self.tau = np.asarray(settings.actuator_tau_s, dtype=float)
+        self._no_terminal = (np.zeros((N_XI + 3, N_XI + 3)), np.zeros((N_XI + 3, 4)))
+        self._terminal_cache: tuple | None = None  # (model, roll_stick, P): analysis re-solves one model
+        warm_up()  # compile or load the kernels now, not in the first control step
+        if settings.terminal_cost == "dare":
+            terminal.warm_up()
+
+    def _build_condensed(self) -> None:
+        """The constant matrices of the condensed problem over the stacked horizon (``solve_dense``,
+        ``first_move_gains_dense``: the references; the compiled recursion does not use them)."""
+        n, dt = self.n, self.dt
+        wz2 = self.wz ** 2
         sel = np.zeros((6, N_XI))
         sel[[0, 1, 2], list(TRACKED_ROWS)] = 1.0
         sel[3:, N_FAST:] = np.eye(N_ACT)
@@ -100,22 +116,14 @@ class HorizonLQ:
         # Qt = Wt^2 + dt^2 L' Wz^2 L; increments = |Wd (D delta - (delta_0, 0 ..))|^2, D = I - shift
         lsum = np.kron(np.tril(np.ones((n, n))), np.eye(3))
         ones_r = np.kron(np.ones((n, 1)), np.eye(3))
-        wz2 = self.wz ** 2
         self.qt = np.diag(self.wt ** 2) + dt ** 2 * lsum.T @ (wz2[:, None] * lsum)
         self.qz = dt * lsum.T * wz2  # multiplies the tiled z0
         self.qt_ones = self.qt @ ones_r  # a constant offset added to every r_k
         diff = np.eye(3 * n) - np.eye(3 * n, k=-3)
         self.qd = diff.T @ (self.wd[:, None] ** 2 * diff)
         self.qd_first = diff.T[:, :3] * self.wd[:3] ** 2  # multiplies delta_0
-        self.tau_tiled = np.tile(np.asarray(settings.actuator_tau_s, dtype=float), n)
-        base = np.concatenate([self.wt[:3] ** 2, wz2[:3], self.wd[:3] ** 2])
-        self.stage_w = {rs: np.concatenate([base, self.wa2[rs][:5]]) for rs in (True, False)}  # controller.terminal order
-        self.tau = np.asarray(settings.actuator_tau_s, dtype=float)
-        self._no_terminal = (np.zeros((N_XI + 3, N_XI + 3)), np.zeros((N_XI + 3, 4)))
-        self._terminal_cache: tuple | None = None  # (model, roll_stick, P): analysis re-solves one model
-        warm_up()  # compile or load the kernels now, not in the first control step
-        if settings.terminal_cost == "dare":
-            terminal.warm_up()
+        self.tau_tiled = np.tile(np.asarray(self.settings.actuator_tau_s, dtype=float), n)
+        self._condensed = True
 
     def _toeplitz(self, blocks: np.ndarray) -> np.ndarray:
         """(n, r, 3) impulse-response blocks -> (n r, 3 n) block lower-Toeplitz matrix."""
@@ -127,6 +135,8 @@ class HorizonLQ:
         """H (3N x 3N) and the right-hand sides (3N, m + 3) of H U = b for m initial conditions at once
         (columns of xi0s (8, m), z0s (3, m)), then the sensitivity to a constant reference offset; the
         deflection Toeplitz matrix and the free deflections (3N, m) for the outputs."""
+        if not self._condensed:
+            self._build_condensed()
         n, dt = self.n, self.dt
         m = xi0s.shape[1]
         ad, bd, cd = model.ad, model.bd, model.cd
@@ -209,6 +219,8 @@ class HorizonLQ:
     def solve_dense(self, model: DiscreteModel, lin: Linearization, xi0, z0, reference, roll_stick: bool) -> HorizonSolution:
         """``solve`` by the condensed normal equations H U = b (Cholesky): the reference the Riccati
         kernel is tested against (tests/test_riccati.py), ~5x slower."""
+        if not self._condensed:
+            self._build_condensed()
         n = self.n
         xi0 = np.asarray(xi0, dtype=float)
         h, rhs, dfl, dfl_f = self._normal_equations(model, lin, xi0[:, None], np.asarray(z0, dtype=float)[:, None],

@@ -366,8 +366,14 @@ def horizon_riccati(ad, bd, cd, a_fast, b_fast, c, xi0, z0, ref, w, dt, p_term, 
 horizon = interruptible(horizon_riccati)
 
 
+_warmed = False  # set once the kernels are compiled or loaded in this process (forked workers inherit it)
+
+
 def warm_up() -> None:
     """Compile (or load from numba's cache) both kernels now, not in the first control step."""
+    global _warmed
+    if _warmed:
+        return
     ad = np.eye(N_XI)
     bd = np.vstack([np.zeros((N_FAST, N_ACT)), np.eye(N_ACT)])
     expm(np.zeros((N_XI + N_ACT + 1, N_XI + N_ACT + 1)))
@@ -375,3 +381,4 @@ def warm_up() -> None:
                     np.zeros(N_XI),
                     np.zeros(N_Z), np.zeros((1, N_Z)), np.ones(N_RES), 0.01, np.zeros((N_X, N_X)),
                     np.zeros((N_X, 4)), np.ones(N_ACT))
+    _warmed = True
