@@ -95,7 +95,8 @@ class JSBSimPlant:
     def _check(self, values) -> None:
         """Divergence checks on the values read (jsbsim_fdm.STATE_PROPERTIES order)."""
         p_b, r_b, h, alpha_b, beta = values[3], values[5], values[9], values[10], values[11]
-        if not jsbsim_fdm.finite((alpha_b, beta, h, p_b, r_b)):
+        isfinite = math.isfinite
+        if not (isfinite(alpha_b) and isfinite(beta) and isfinite(h) and isfinite(p_b) and isfinite(r_b)):
             raise PlantDivergence(self.t_s, "JSBSim state is not finite")
         lo, hi = ALPHA_BODY_RANGE_RAD
         if not lo <= alpha_b <= hi:
@@ -117,8 +118,8 @@ class JSBSimPlant:
         p, q, r, alpha_s, beta, phi_s, theta_s, psi_s = frames_kernel.body_to_stab(
             u, v, w, p_b, q_b, r_b, phi_b, theta_b, psi_b, self.trim.alpha_body_rad)
         north, east = navigation.north_east_ft(lat, lon, h)
-        de, da, dr = self.actuators.position
-        rde, rda, rdr = self.actuators.rate_rad_s()
+        de, da, dr = self.actuators.position.tolist()  # floats (unpacking the array: numpy scalars, 8x slower)
+        rde, rda, rdr = self.actuators.rate_rad_s().tolist()
         return PlantState(
             t_s=self.t_s, p_stab_rad_s=p, q_stab_rad_s=q, r_stab_rad_s=r,
             alpha_stab_rad=alpha_s, beta_rad=beta, theta_stab_rad=theta_s, phi_stab_rad=phi_s,

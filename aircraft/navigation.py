@@ -25,6 +25,7 @@ general criterion ``truth_model_hypothesis`` (harness.criteria).
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -52,8 +53,10 @@ class Trajectory:
     longitude_deg: float
 
 
+@functools.lru_cache(maxsize=64)
 def radii_ft(latitude_deg: float) -> tuple[float, float]:
-    """WGS-84 meridian and prime-vertical radii of curvature (ft) at a latitude."""
+    """WGS-84 meridian and prime-vertical radii of curvature (ft) at a latitude (kept: the JSBSim
+    plant asks at the start latitude every step)."""
     s2 = math.sin(math.radians(latitude_deg)) ** 2
     w = math.sqrt(1.0 - WGS84_E2 * s2)
     return WGS84_A_M * (1.0 - WGS84_E2) / w ** 3 * FT_PER_M, WGS84_A_M / w * FT_PER_M

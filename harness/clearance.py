@@ -93,7 +93,7 @@ def judge(modes: pd.DataFrame, failure_t_s: float | None, lim, gating: bool, res
                                              f"{len(modes)} rows (margin 0 there)")
     for cid, cols, (_, desc, unit, thr) in (("disk_gain_margin", gm_cols, descs[0]),
                                             ("disk_phase_margin", pm_cols, descs[1])):
-        values = modes[cols].values.astype(float)
+        values = np.column_stack([modes[c].values for c in cols]).astype(float)  # = modes[cols].values, no frame
         i, j = np.unravel_index(int(np.argmin(values)), values.shape)
         surface = SURFACE_NAMES[SURFACES[j]]
         what = (f"{surface} loop: {values[i, j]:.2f} {unit}" if stable[i] else

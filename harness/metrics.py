@@ -84,8 +84,11 @@ def _window(df, t0=None, t1=None):
         m &= df.t_s.values >= t0 - 1e-9
     if t1 is not None:
         m &= df.t_s.values < t1 - 1e-9
-    if not m.any():
+    idx = np.flatnonzero(m)
+    if len(idx) == 0:
         raise ValueError("empty window")
+    if idx[-1] - idx[0] + 1 == len(idx):  # one run of rows (t_s increases): the same rows as df[m], no copy
+        return df.iloc[idx[0]:idx[-1] + 1]
     return df[m]
 
 
@@ -112,7 +115,7 @@ def _p_error_rms(df, t0: float, t1: float) -> float:
 
 
 def _peak_rate(df) -> float:
-    return _max_abs(df[["de_rate_rad_s", "da_rate_rad_s", "dr_rate_rad_s"]].values)
+    return _max_abs(np.column_stack([df[c].values for c in ("de_rate_rad_s", "da_rate_rad_s", "dr_rate_rad_s")]))
 
 
 def _target(signal, label, value, tol=None, about="", t0_s=None, t1_s=None, deadline_s=None, initial=False):
@@ -319,7 +322,17 @@ def summary_tables(df: pd.DataFrame, tm: pd.DataFrame | None) -> dict:
             "lp_steps": {k: int(v) for k, v in df.lp_status.value_counts().items()},
         })
     if tm is not None and not tm.empty:
-        out["controller_ms"] = {col: {"median": float(tm[col].median()), "p95": float(tm[col].quantile(0.95)),
-                                      "max": float(tm[col].max())}
+        out["controller_ms"] = {col: timing_summary(tm[col].values)
                                 for col in ("linearize_ms", "lq_ms", "limiter_ms", "controller_ms")}
     return out
+
+
+def timing_summary(ms) -> dict:
+    """{"median", "p95", "max"} of one timing column (ms), NaN skipped (a stage the law does not time),
+    NaN when nothing is left: pandas' Series.median, quantile(0.95) (linear) and max, with numpy
+    (~1.5 ms less per column; tests/test_record.py)."""
+    x = np.asarray(ms, dtype=float)
+    x = x[~np.isnan(x)]
+    if x.size == 0:
+        return {"median": math.nan, "p95": math.nan, "max": math.nan}
+    return {"median": float(np.median(x)), "p95": float(np.quantile(x, 0.95)), "max": float(x.max())}

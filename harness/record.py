@@ -158,14 +158,12 @@ class LiveTable:
             return pd.DataFrame({name: pd.Series([], dtype=object) for name in self.names})
         data = {}
         num = self.num[:self.n]
+        with np.errstate(invalid="ignore"):  # whole-block tests, per column: all finite, |v| < 1e9, integral
+            integral = self._nines & np.isfinite(num).all(axis=0) & (np.abs(num) < 1e9).all(axis=0) \
+                & (num == np.floor(num)).all(axis=0)
         for j, i in enumerate(self.num_at):
             col = num[:, j]
-            if self.num_fmt[j] == "%.9g" and np.isfinite(col).all() and (np.abs(col) < 1e9).all() \
-                    and (col == np.floor(col)).all():
-                col = col.astype(np.int64)
-            else:
-                col = col.copy()
-            data[self.names[i]] = col
+            data[self.names[i]] = col.astype(np.int64) if integral[j] else col.copy()
         for j, i in enumerate(self.text_at):
             data[self.names[i]] = pd.array(self.text[j], dtype="str") if self.text[j] else []
         return pd.DataFrame({name: data[name] for name in self.names})

@@ -41,6 +41,20 @@ def test_the_read_back_info_is_what_run_json_gives_back():
     assert fast["a"]["y"] == 0.1 and type(fast["nums"][0]) is float and fast["m"]["q"] == 1.0
 
 
+def test_the_timing_summary_is_pandas_median_quantile_and_max():
+    from harness.metrics import timing_summary
+    rng = np.random.default_rng(7)
+    for n in (1, 2, 5, 500, 501):
+        for column in (rng.lognormal(-1.0, 0.8, n), np.round(rng.lognormal(-1.0, 0.8, n), 4),
+                       np.where(rng.random(n) < 0.3, np.nan, rng.random(n)), np.full(n, 0.25)):
+            s = pd.Series(column)
+            want = {"median": float(s.median()), "p95": float(s.quantile(0.95)), "max": float(s.max())}
+            got = timing_summary(column)
+            assert json.dumps(got) == json.dumps(want), (n, got, want)  # NaN-aware, exact
+    assert all(math.isnan(v) for v in timing_summary(np.full(3, np.nan)).values())
+    assert timing_summary(pd.Series([1, 3, 2]).values) == {"median": 2.0, "p95": 2.9, "max": 3.0}
+
+
 def test_round9_is_what_the_9_digit_text_reads_back_as():
     rng = np.random.default_rng(7)
     x = rng.standard_normal(200_000) * 10.0 ** rng.uniform(-25, 25, 200_000)

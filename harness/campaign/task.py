@@ -87,7 +87,8 @@ def _key_metrics(record) -> dict:
         # least over the run and the three loops broken one at a time (controller.margins)
         for key, cols in (("least_disk_margin_db", ("disk_gm_de_db", "disk_gm_da_db", "disk_gm_dr_db")),
                           ("least_disk_phase_margin_deg", ("disk_pm_de_deg", "disk_pm_da_deg", "disk_pm_dr_deg"))):
-            vals = m[list(cols)].values.astype(float) if set(cols) <= set(m.columns) else np.array([math.nan])
+            vals = np.column_stack([m[c].values for c in cols]).astype(float) if set(cols) <= set(m.columns) \
+                else np.array([math.nan])
             if np.isfinite(vals).any():  # all NaN: not computed (margins = false)
                 out[key] = float(np.nanmin(vals))
     summary = record.summary
