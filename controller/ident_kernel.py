@@ -18,6 +18,8 @@ from numba import njit, types
 from numba.np.linalg import _LAPACK
 
 from controller.compiled import interruptible
+from controller.design_kernel import _model_at
+from controller.riccati import horizon_riccati
 
 LATERAL, PITCH = 0, 1
 
@@ -262,10 +264,26 @@ def _loop_radii(ad_own, bd_own, ad_old, bd_old, f, fz, tracked, dt):
     return out[0], out[1]
 
 
+@njit(cache=True)
+def _check_radii(cand, old, p, q, r, alpha, beta, theta, phi, tau, dt, w, p_term, x_ss, ref, tracked):
+    """The whole closed-loop check of model_guard.IdentifiedModel.closed_loop_check in one compiled call, with
+    the law's own kernels: the candidate's and the last accepted set's design models (packed sets,
+    controller.design_kernel._model_at) at X1 = (p, q, r, alpha, beta), theta, phi; the candidate's law's
+    first-move gains K_0 (controller.riccati.horizon_riccati with zero data, as HorizonLQ.first_move_gains:
+    w the stage weights, p_term, x_ss the terminal terms, ref (N, 3) zeros); then _loop_radii."""
+    a, b, c, ad, bd, cd = _model_at(cand, p, q, r, alpha, beta, theta, phi, tau, dt)
+    n_xi = ad.shape[0]
+    k0 = horizon_riccati(ad, bd, cd, a, b, c, np.zeros(n_xi), np.zeros(tracked.size), ref, w, dt, p_term, x_ss,
+                         tau)[6]
+    ad_old, bd_old = _model_at(old, p, q, r, alpha, beta, theta, phi, tau, dt)[3:5]
+    return _loop_radii(ad, bd, ad_old, bd_old, k0[:, :n_xi], k0[:, n_xi:], tracked, dt)
+
+
 step = interruptible(_step)
 forget = interruptible(_forget)
 monitor = interruptible(_monitor)
 loop_radii = interruptible(_loop_radii)
+check_radii = interruptible(_check_radii)
 
 
 def warm_up() -> None:

@@ -156,6 +156,16 @@ class IdentifiedModel:
         self._sign = {name: math.copysign(1.0, getattr(prior, name)) for name in SIGNED}
         self._scale = {name: max(abs(getattr(prior, name)), cfg.prior_sd_floor) for name in DERIVATIVES}
         self._tau_s = np.asarray(settings.actuator_tau_s, dtype=float)
+        # the compiled check's law data per roll_stick (HorizonLQ.first_move_gains's: stage weights, no terminal
+        # cost, zero reference); None with the DARE terminal cost (built in Python per step)
+        self._check_data = None
+        if getattr(lq.settings, "terminal_cost", "none") != "dare":
+            p_term, x_ss = np.zeros((N_XI + 3, N_XI + 3)), np.zeros((N_XI + 3, 4))
+            ref = np.zeros((lq.n, 3))
+            self._check_data = {rs: (lq.stage_w[rs], p_term, x_ss, ref) for rs in (True, False)}
+            zero = design_kernel.pack(prior)
+            ident_kernel.check_radii(zero, zero, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, self._tau_s, settings.dt_s,
+                                     *self._check_data[True], _TRACKED)
         self._accepted_packed = (None, None)  # (set, design_kernel.pack(set)) of the last accepted set
         self.checked_set = prior  # the last set that passed the closed-loop check
         self.n_accepted = self.n_rejected = self.n_projected = 0
@@ -204,12 +214,17 @@ class IdentifiedModel:
         controller.analysis.closed_loop_matrix (tested equal)."""
         s = self.ctl_settings
         x, th, ph = state.fast_state, state.theta_stab_rad, state.phi_stab_rad
-        lin, model = design_kernel.design_model_at(design_kernel.pack(cand), x, th, ph, self._tau_s, s.dt_s)
-        f, fz = first_move_gains(self.lq, model, lin, roll_stick)
         if self._accepted_packed[0] is not self.accepted_set:
             self._accepted_packed = (self.accepted_set, design_kernel.pack(self.accepted_set))
-        _, old_model = design_kernel.design_model_at(self._accepted_packed[1], x, th, ph, self._tau_s, s.dt_s)
-        radii = ident_kernel.loop_radii(model.ad, model.bd, old_model.ad, old_model.bd, f, fz, _TRACKED, s.dt_s)
+        if self._check_data is not None:  # one compiled call (ident_kernel.check_radii): the same kernels, no Python
+            p, q, r, alpha, beta = x
+            radii = ident_kernel.check_radii(design_kernel.pack(cand), self._accepted_packed[1], p, q, r, alpha, beta,
+                                             th, ph, self._tau_s, s.dt_s, *self._check_data[bool(roll_stick)], _TRACKED)
+        else:  # the DARE terminal weight (controller.terminal) is built in Python: the step by step path
+            lin, model = design_kernel.design_model_at(design_kernel.pack(cand), x, th, ph, self._tau_s, s.dt_s)
+            f, fz = first_move_gains(self.lq, model, lin, roll_stick)
+            _, old_model = design_kernel.design_model_at(self._accepted_packed[1], x, th, ph, self._tau_s, s.dt_s)
+            radii = ident_kernel.loop_radii(model.ad, model.bd, old_model.ad, old_model.bd, f, fz, _TRACKED, s.dt_s)
         for label, radius in zip(("own model", "last accepted model"), radii):
             if radius > self._radius_bound:
                 return (f"closed loop: unstable around its {label} (spectral radius {radius:.6f}, "

@@ -244,6 +244,38 @@ def test_guard_compiled_spectral_radii_are_the_closed_loop_eigenvalues(derivativ
     assert above > 0  # the random laws include unstable loops: the check is not vacuous
 
 
+def test_guard_one_call_check_is_the_step_by_step_check(derivatives, trim, derivatives_for):
+    """ident_kernel.check_radii (design models, the law's first-move gains and both radii in one compiled call)
+    gives exactly the radii of the step-by-step path (design_kernel.design_model_at, analysis.first_move_gains,
+    loop_radii) for intact, half-rudder and nearly-dead-rudder candidates, roll stick in and out."""
+    import dataclasses
+
+    import numpy as np
+
+    from controller import design_kernel, ident_kernel
+    from controller.analysis import first_move_gains
+    from controller.lq import HorizonLQ
+    from controller.model_guard import _TRACKED, IdentifiedModel
+    from controller.settings import ControllerSettings
+    state = TruthModelPlant(derivatives_for).reset(trim)
+    s = ControllerSettings(failure_knowledge="identified")
+    lq = HorizonLQ(s)
+    guard = IdentifiedModel(derivatives, lq, s)
+    x, th, ph = state.fast_state, state.theta_stab_rad, state.phi_stab_rad
+    tau = np.asarray(s.actuator_tau_s, dtype=float)
+    old = design_kernel.pack(derivatives)
+    for cand in (derivatives, derivatives_for(INTACT.with_surface("rudder", 0.5)),
+                 dataclasses.replace(derivatives, c_n_dr=0.05 * derivatives.c_n_dr)):
+        packed = design_kernel.pack(cand)
+        for rs in (True, False):
+            lin, model = design_kernel.design_model_at(packed, x, th, ph, tau, s.dt_s)
+            f, fz = first_move_gains(lq, model, lin, rs)
+            _, old_model = design_kernel.design_model_at(old, x, th, ph, tau, s.dt_s)
+            want = ident_kernel.loop_radii(model.ad, model.bd, old_model.ad, old_model.bd, f, fz, _TRACKED, s.dt_s)
+            got = ident_kernel.check_radii(packed, old, *x, th, ph, tau, s.dt_s, *guard._check_data[rs], _TRACKED)
+            assert got == want
+
+
 def test_filter_error_detects_and_identifies_a_dead_rudder_in_turbulence():
     """The same synthetic loop, the rudder lost at 10 s (never told): the filter error's change detector fires
     within 0.3 s and its own C_n_dr estimate is within 10 % of the intact value around 0 within 1.5 s and
