@@ -212,8 +212,9 @@ def warm_up_all() -> None:
 
 
 def run_jobs(jobs: list[Job], workers: int, force: bool = False, on_start=None, on_progress=None,
-             on_done=None) -> Outcome:
-    """Fly ``jobs`` on at most ``workers`` processes, each flying one job at a time, in job order.
+             on_done=None, order=None) -> Outcome:
+    """Fly ``jobs`` on at most ``workers`` processes, each flying one job at a time, in job order
+    (``order``: the job indices in the order they are to start; the results stay in job order).
 
     Callbacks: ``on_start(i, attempt)``, ``on_progress(i, t_s, pid)``, ``on_done(i, RunResult)``.
     ``force`` is passed to run_scenario (a rerun after a worker died always replaces the dead run)."""
@@ -222,7 +223,10 @@ def run_jobs(jobs: list[Job], workers: int, force: bool = False, on_start=None, 
         raise ValueError("workers must be >= 1")
     ctx = _context()
     warm_up_all()  # once here: forked runs inherit them (no load, no compile)
-    pending = deque((i, 0) for i in range(len(jobs)))
+    order = list(range(len(jobs))) if order is None else list(order)
+    if sorted(order) != list(range(len(jobs))):
+        raise ValueError(f"order must hold each job index 0..{len(jobs) - 1} once, got {order}")
+    pending = deque((i, 0) for i in order)
     pool: list[_Worker] = []
     results: dict[int, object] = {}
     stop = {"signal": None, "at": None}

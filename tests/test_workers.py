@@ -87,3 +87,27 @@ def test_a_worker_killed_between_runs_is_replaced(tmp_path):
     assert [r.status for r in outcome.results] == ["completed"] * 4
     assert killed and all(pids[i] != killed[0] for i in (1, 2, 3))
     assert not any("again" in j.log_path.read_text() for j in jobs)  # no run was lost, none flown twice
+
+
+def test_runs_start_in_the_order_given_and_come_back_in_job_order(tmp_path):
+    jobs = [_job(tmp_path, f"o{k}", duration_s=0.3) for k in range(3)]
+    started = []
+    outcome = run_jobs(jobs, workers=1, on_start=lambda i, attempt: started.append(i), order=[2, 0, 1])
+    assert started == [2, 0, 1]
+    assert [r.out_dir for r in outcome.results] == [str(j.out_dir) for j in jobs]
+    import pytest
+    with pytest.raises(ValueError, match="each job index 0..2 once"):
+        run_jobs(jobs, workers=1, order=[0, 0, 1])
+
+
+def test_validate_flies_each_scenario_s_runs_together_paper_scenarios_first(tmp_path):
+    from harness.cli.validate import fly_order, validate_jobs
+    jobs = validate_jobs(tmp_path)
+    flown = [jobs[i] for i in fly_order(jobs)]
+    names = [j.scenario.name for j in flown]
+    assert sorted(fly_order(jobs)) == list(range(len(jobs)))
+    assert names[:8] == ["vv-roll-rudder-failure"] * 8  # the paper's law and its 3 law variants, 2 plants each
+    assert len({n for n in names}) == len([n for k, n in enumerate(names) if k == 0 or names[k - 1] != n])  # contiguous
+    assert [j.scenario.label or j.scenario.name for j in flown[:8:2]] == [
+        "vv-roll-rudder-failure", "vv-roll-rudder-failure+linearization=frozen",
+        "vv-roll-rudder-failure+linearization=frozen-jacobian", "vv-roll-rudder-failure+law=lqr"]

@@ -177,7 +177,7 @@ def _validate(args, out: Path, jobs) -> int:
         on_done = _drawing_when_done(jobs, early, display.on_done)
     try:
         outcome = run_jobs(jobs, args.workers, force=args.force, on_start=display.on_start,
-                           on_progress=display.on_progress, on_done=on_done)
+                           on_progress=display.on_progress, on_done=on_done, order=fly_order(jobs))
     finally:
         display.close()
         drawn = early.finish() if early else None
@@ -208,6 +208,17 @@ def _validate(args, out: Path, jobs) -> int:
     if outcome.interrupted:
         return 130
     return 1 if errors or (args.strict and gating) else 0
+
+
+def fly_order(jobs) -> list[int]:
+    """The job indices with each scenario's runs together (its law variants right after it), scenarios in
+    the order they first appear: a scenario's runs end together, so its figures are drawn while the rest
+    flies (the paper's scenarios, with the most configurations and figures, first). Results and the
+    report keep the job order."""
+    first = {}
+    for i, j in enumerate(jobs):
+        first.setdefault(j.scenario.name, i)
+    return sorted(range(len(jobs)), key=lambda i: (first[jobs[i].scenario.name], i))
 
 
 def _drawing_when_done(jobs, early, on_done):
