@@ -80,7 +80,12 @@ def closed_loop_matrix(f: np.ndarray, fz: np.ndarray, plant: DiscreteModel, dt_s
     c[[0, 1, 2], list(TRACKED_ROWS)] = 1.0
     axx = plant.ad + plant.bd @ f
     axz = plant.bd @ fz
-    return np.block([[axx, axz], [-dt_s * c @ axx, np.eye(3) - dt_s * c @ axz]])
+    out = np.empty((N_XI + 3, N_XI + 3))  # the blocks copied in place (np.block's assembly costs ~20 us a call)
+    out[:N_XI, :N_XI] = axx
+    out[:N_XI, N_XI:] = axz
+    out[N_XI:, :N_XI] = -dt_s * c @ axx
+    out[N_XI:, N_XI:] = np.eye(3) - dt_s * c @ axz
+    return out
 
 
 def frozen_closed_loop(lq: HorizonLQ, model: DiscreteModel, lin: Linearization, plant: DiscreteModel,
