@@ -45,7 +45,8 @@ def test_the_bench_prints_the_table_of_the_current_tree(capsys):
     out = capsys.readouterr().out
     assert set(totals) == {"truth"} and totals["truth"] > 0
     for line in ("JSBSim's stock f16", "0.6-s campaign run (truth", "controller step", "controller set-up",
-                 "frozen-time modes", "judging", "rest of the loop", "x JSBSim's f16", "total with margins = false"):
+                 "frozen-time modes", "judging", "rest of the loop", "x JSBSim's f16", "total with margins = false",
+                 "total of the timed run", "the run without timers"):
         assert line in out, line
 
 

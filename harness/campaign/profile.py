@@ -20,7 +20,11 @@ per run, inside "rest of the loop"):
   rest of the loop    the run's total CPU minus the parts above (row assembly, pilot command,
                       sensors, trim cache look-up...).
 Each plant's figures are those of the least disturbed of 3 warm runs (least total CPU): on a shared
-machine CPU time too grows with the load (caches, memory bandwidth), so compare the ratio.
+machine CPU time too grows with the load (caches, memory bandwidth), so compare the ratio. The timers
+themselves cost: ``time.thread_time`` is a system call here (~1.2 us; ~3 us per timed call with the
+wrapper), ~3,500 timed calls in a JSBSim run (2,000 of them ``fdm.run``), ~10 ms; so the run's own
+CPU (the headline total, and the margins = false total) is measured on runs flown without them
+(:func:`plain_cpu`, as harness.campaign.task flies a row), and the timed parts sum to the timed run.
 The reference: JSBSim's stock ``f16`` (with its FCS), straight and level at 10,000 ft, Mach 0.7
 (JSBSim's own trim), 2000 ``fdm.run()`` at 400 Hz; the best of 3 (CPU).
 """
@@ -117,6 +121,19 @@ def profile_run(scenario, plant: str, modes_every_steps: int = 10, margins: bool
     return dict(timed.cpu), total, record
 
 
+def plain_cpu(scenario, plant: str, modes_every_steps: int = 10, margins: bool = True, repeats: int = 3) -> float:
+    """CPU s of the least disturbed of ``repeats`` warm runs of ``scenario`` flown as a campaign row
+    (harness.run.fly_record), with no timer inside."""
+    from harness import run
+    run.fly_record(scenario, plant, modes_every_steps=modes_every_steps, versions_info={}, margins=margins)  # warm
+    best = float("inf")
+    for _ in range(repeats):
+        t = time.thread_time()
+        run.fly_record(scenario, plant, modes_every_steps=modes_every_steps, versions_info={}, margins=margins)
+        best = min(best, time.thread_time() - t)
+    return best
+
+
 def folder_write_cpu(record) -> float:
     """CPU s to write ``record`` as a run folder (the CSV tables, metrics/timing/run JSON, fsynced)."""
     from harness import rundir, writers
@@ -183,9 +200,11 @@ def print_table(plants=("truth", "jsbsim"), scenario=None) -> dict:
     totals, refs = {}, [jsbsim_reference_cpu()]
     tables = {}
     no_margins = {}
+    plain = {}
     for plant in plants:  # the reference measured between the runs too: the least disturbed of all
         tables[plant] = table(plant, s)
-        no_margins[plant] = table(plant, s, margins=False)[1]
+        plain[plant] = plain_cpu(s, plant)
+        no_margins[plant] = plain_cpu(s, plant, margins=False)
         refs.append(jsbsim_reference_cpu())
     ref = min(refs)
     print(f"JSBSim's stock f16 with its FCS, straight and level at 10,000 ft / M 0.7, {REFERENCE_STEPS} steps at "
@@ -193,16 +212,19 @@ def print_table(plants=("truth", "jsbsim"), scenario=None) -> dict:
           f"worst {max(refs):.4f} s)")
     for plant in plants:
         rows, total, folder = tables[plant]
-        totals[plant] = total
+        totals[plant] = plain[plant]
         print(f"\n{s.duration_s:g}-s campaign run ({plant}, {s.name}, modes every 0.1 s), warm, CPU per part:")
         print(f"  {'part':28s} {'CPU s':>8s} {'share':>6s}")
         for name, sec in rows:
             indent = "  - " if name.startswith("plant: ") else "  "
             label = name.removeprefix("plant: ")
             print(f"{indent}{label:{28 if indent == '  ' else 26}s} {sec:8.4f} {100 * sec / total:5.1f}%")
-        print(f"  {'total':28s} {total:8.4f}   = {total / ref:.1f} x JSBSim's f16 ({ref:.4f} s)")
+        print(f"  {'total of the timed run':28s} {total:8.4f}   (the parts above, timers included)")
+        own = plain[plant]
+        print(f"  {'total':28s} {own:8.4f}   = {own / ref:.1f} x JSBSim's f16 ({ref:.4f} s) (the run without "
+              "timers, as a campaign row flies)")
         modes = dict(rows).get("frozen-time modes", 0.0)
-        print(f"  {'total less the modes':28s} {total - modes:8.4f}   = {(total - modes) / ref:.1f} x (what the "
+        print(f"  {'total less the modes':28s} {own - modes:8.4f}   = {(own - modes) / ref:.1f} x (what the "
               "frozen-time analysis costs on top: controller.analysis, controller.margins)")
         off = no_margins[plant]
         print(f"  {'total with margins = false':28s} {off:8.4f}   = {off / ref:.1f} x (a campaign's margins = false: the "
