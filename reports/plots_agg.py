@@ -31,7 +31,7 @@ import os
 import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg, RendererAgg, get_hinting_flag
 from matplotlib.font_manager import fontManager, get_font
-from matplotlib.ft2font import RenderMode
+from matplotlib.ft2font import FT2Font, RenderMode
 
 FONT_HEIGHT_TABLES = (("OS/2", "sTypoLineGap", "sTypoAscender", "sTypoDescender"),
                       ("hhea", "lineGap", "ascent", "descent"))  # matplotlib's Text._get_layout's, in its order
@@ -143,6 +143,12 @@ def _hashable(value):
     return value
 
 
+# The glyph-by-glyph text path this renderer caches is matplotlib 3.11's (pyproject allows older ones, whose
+# RendererAgg draws a string as one bitmap): elsewhere the report draws with matplotlib's own RendererAgg.
+TEXT_CACHE_SUPPORTED = hasattr(RendererAgg, "_draw_text_glyphs_and_boxes") and all(
+    hasattr(FT2Font, name) for name in ("_layout", "_render_glyph", "_set_transform"))
+
+
 class AggCanvas(FigureCanvasAgg):
     """An Agg canvas drawing with :class:`CachedTextRenderer`, whose renderers share this process's
     mathtext parser: matplotlib gives every renderer its own (MathTextParser caches its layouts per
@@ -156,7 +162,7 @@ class AggCanvas(FigureCanvasAgg):
         w, h = self.get_width_height(physical=True)
         key = w, h, self.figure.dpi
         if self._lastKey != key:
-            self.renderer = CachedTextRenderer(w, h, self.figure.dpi)
+            self.renderer = (CachedTextRenderer if TEXT_CACHE_SUPPORTED else RendererAgg)(w, h, self.figure.dpi)
             self._lastKey = key
         renderer = self.renderer
         if AggCanvas._mathtext is None:

@@ -56,6 +56,7 @@ def test_cached_text_draws_matplotlibs_own_pixels_cold_and_warm():
 
 
 def test_a_figure_uses_the_cache():
+    assert plots_agg.TEXT_CACHE_SUPPORTED  # the matplotlib installed here (3.11) has the text path it caches
     plots_agg.CachedTextRenderer.forget()
     fig = _figure(0.0)
     assert isinstance(fig.canvas.get_renderer(), plots_agg.CachedTextRenderer)
@@ -113,3 +114,11 @@ def test_a_reused_figure_draws_a_new_figures_pixels():
             [(ax.dataLim.bounds, ax.viewLim.bounds) for ax in fresh.axes], f"figure {k}"
     assert figs[0] is figs[3] is figs[6] and figs[1] is figs[4] and figs[0] is not figs[1]
     assert len(figs[6].legends) == 1 and len(figs[6].axes[0].lines) < 12  # emptied, not piled up
+
+
+def test_without_matplotlib_3_11_s_text_path_the_canvas_draws_with_matplotlibs_own_renderer(monkeypatch):
+    monkeypatch.setattr(plots_agg, "TEXT_CACHE_SUPPORTED", False)
+    fig = _figure(0.0)
+    plots.AggCanvas(fig)
+    renderer = fig.canvas.get_renderer()
+    assert type(renderer) is plots_agg.RendererAgg and renderer.mathtext_parser is plots.AggCanvas._mathtext
