@@ -14,7 +14,6 @@ import math
 import os
 import socket
 import time
-from dataclasses import asdict
 from pathlib import Path
 
 import numpy as np
@@ -50,6 +49,11 @@ def worker_name() -> str:
         return get_worker().address
     except (ImportError, ValueError):
         return f"{socket.gethostname()}:{os.getpid()}"
+
+
+def _fields(result) -> dict:
+    """The fields of a ClaimResult a row keeps (``asdict`` without copying its target: ~1 ms a run less)."""
+    return {k: getattr(result, k) for k in CRITERION_FIELDS + ("passed",)}
 
 
 def _criteria(metrics: dict) -> list[dict]:
@@ -129,8 +133,8 @@ def fly_case(case: Case) -> dict:
         if status == "interrupted":  # as a run folder's run, which raises after writing: no verdicts kept
             message = "interrupted"
         else:
-            criteria = _criteria({"claims": [asdict(c) for c in record.claims],
-                                  "criteria": [asdict(c) for c in record.criteria]})
+            criteria = _criteria({"claims": [_fields(c) for c in record.claims],
+                                  "criteria": [_fields(c) for c in record.criteria]})
     except TrimError as exc:
         status, message = "untrimmable", str(exc)
     except KeyboardInterrupt:
