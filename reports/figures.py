@@ -250,6 +250,9 @@ def diff_series(a, b, col: str) -> tuple[np.ndarray, np.ndarray]:
     return t, d
 
 
+DIFF_LEFT_IN = 0.7  # the differences' tick labels are long (-0.0025): at the overlays' 0.55 in, Q's label was cut
+
+
 def difference_figure(truth: dict, jsb: dict, title: str):
     """JSBSim - truth of the six channels, two columns of three panels, at the printed size of the others
     (this process's figure of that layout, plots.reused_axes: encode it before the next call)."""
@@ -266,7 +269,7 @@ def difference_figure(truth: dict, jsb: dict, title: str):
             ax.grid(True, alpha=0.3)
         for ax in axes[-2:]:
             ax.set_xlabel("time t (s)")
-        fig.subplots_adjust(left=plots.LEFT_IN / width, right=1 - plots.RIGHT_IN / width, wspace=0.55,
+        fig.subplots_adjust(left=DIFF_LEFT_IN / width, right=1 - plots.RIGHT_IN / width, wspace=0.62,
                             bottom=plots.BOTTOM_IN / height, top=1 - (plots.TITLE_IN + 0.1) / height,
                             hspace=0.12 / panel)
         fig.suptitle(plots.escape(title) + ": JSBSim − truth (angles wrapped)", y=1 - 0.04 / height, va="top",

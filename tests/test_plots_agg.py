@@ -122,3 +122,18 @@ def test_without_matplotlib_3_11_s_text_path_the_canvas_draws_with_matplotlibs_o
     plots.AggCanvas(fig)
     renderer = fig.canvas.get_renderer()
     assert type(renderer) is plots_agg.RendererAgg and renderer.mathtext_parser is plots.AggCanvas._mathtext
+
+
+def test_the_plant_difference_figure_keeps_every_axis_label_inside_the_figure():
+    from reports import figures
+    t = np.arange(501) * 0.01
+    truth = pd.DataFrame({"t_s": t, **{c: np.sin(t) for c, _ in figures.DIFF_CHANNELS}})
+    jsb = truth.copy()
+    for c, _ in figures.DIFF_CHANNELS:
+        jsb[c] = truth[c] - 0.0045 * t / 5 + 0.001  # the longest tick labels: -0.0050, -0.0025, 0.0000
+    fig = figures.difference_figure({"df": truth}, {"df": jsb}, "case")
+    _pixels(fig, plots.AggCanvas)
+    renderer = fig.canvas.get_renderer()
+    for ax in fig.axes:
+        box = ax.yaxis.label.get_window_extent(renderer)
+        assert box.x0 >= 0, ax.get_ylabel()  # Q's label was cut at the figure's left edge
