@@ -83,16 +83,21 @@ def _key_metrics(record) -> dict:
            "lp_active_steps": 0, "least_disk_margin_db": math.nan, "least_disk_phase_margin_deg": math.nan}
     if record is None:
         return out
-    if len(record.modes):
-        m = record.modes.frame()
-        vals = m.min_damping.values.astype(float)
+    modes = record.modes
+    if len(modes):
+        # the table's columns as the written file reads back (LiveTable/FrameTable.column), no DataFrame built
+        names = set(modes.names) if hasattr(modes, "names") else set(modes.frame().columns)
+
+        def column(name: str) -> np.ndarray:
+            return np.asarray(modes.column(name), dtype=float)
+
+        vals = column("min_damping")
         out["least_damping"] = float(np.nanmin(vals)) if np.isfinite(vals).any() else math.nan
-        out["max_real_s_1_s"] = float(np.nanmax(m.max_real_s_1_s.values.astype(float)))
+        out["max_real_s_1_s"] = float(np.nanmax(column("max_real_s_1_s")))
         # least over the run and the three loops broken one at a time (controller.margins)
         for key, cols in (("least_disk_margin_db", ("disk_gm_de_db", "disk_gm_da_db", "disk_gm_dr_db")),
                           ("least_disk_phase_margin_deg", ("disk_pm_de_deg", "disk_pm_da_deg", "disk_pm_dr_deg"))):
-            vals = np.column_stack([m[c].values for c in cols]).astype(float) if set(cols) <= set(m.columns) \
-                else np.array([math.nan])
+            vals = np.column_stack([column(c) for c in cols]) if set(cols) <= names else np.array([math.nan])
             if np.isfinite(vals).any():  # all NaN: not computed (margins = false)
                 out[key] = float(np.nanmin(vals))
     summary = record.summary
