@@ -71,28 +71,50 @@ def _rate_refs(info: dict, paper: bool, claim_threshold: float | None = None) ->
 def target_refs(target: dict) -> tuple[Ref, ...]:
     """The reference lines of one judged target (metrics.json form of harness.targets.Target): a band
     (value +/- tol) or a bound (value), about another column when it names one, over its window, and
-    its deadline; all under the verdict's words, so one legend entry and one colour."""
+    its deadline; all under the verdict's words, so one legend entry and one colour (shared with the other
+    runs' targets of the same criterion: its ``legend_key``, run_targets)."""
     label, v, tol = target["label"], float(target["value"]), target.get("tol")
     about, t0, t1 = target.get("about") or "", target.get("t0_s"), target.get("t1_s")
+    key = target.get("legend_key", "")
     ys = (v,) if tol is None else (v + float(tol), v - float(tol))
-    refs = tuple(Ref(label, y, t0=t0, t1=t1, about=about) for y in ys)
+    refs = tuple(Ref(label, y, t0=t0, t1=t1, about=about, key=key) for y in ys)
     if target.get("deadline_s") is not None:
-        refs += (Ref(label, t=float(target["deadline_s"])),)
+        refs += (Ref(label, t=float(target["deadline_s"]), key=key),)
     return refs
 
 
 def run_targets(runs: list[dict], table: str = "history", claims: bool = True) -> list[dict]:
     """The targets the runs' verdicts judged, the paper's claims' (claims: on a paper run's figures only) and
-    the general criteria's (each distinct one once: the plants' are mostly the command's, the same)."""
-    out = {}
+    the general criteria's (each distinct one once: the plants' are mostly the command's, the same). Each with
+    a ``legend_key``: targets of one criterion (the plants' own "β step 1: +6.01°" and "+5.98°") or of one label
+    (a capture and a settling judged on one band) share it, so one legend entry and one colour; it is the first
+    such target's label (a single run's targets keep their own labels as keys)."""
+    out, sources = {}, {}
     for r in runs:
         m = r.get("metrics") or {}
-        for c in ((m.get("claims") or []) if claims else []) + (m.get("criteria") or []):
+        for kind, c in ([("claim", c) for c in (m.get("claims") or [])] if claims else []) + \
+                [("criterion", c) for c in (m.get("criteria") or [])]:
             t = c.get("target")
             if t and t.get("table", "history") == table:  # one per line drawn: a plant's own initial value is its own
-                out.setdefault(tuple(str(t.get(k)) for k in ("label", "value", "tol", "about", "t0_s", "t1_s",
-                                                              "deadline_s")), t)
-    return list(out.values())
+                k = tuple(str(t.get(f)) for f in ("label", "value", "tol", "about", "t0_s", "t1_s", "deadline_s"))
+                out.setdefault(k, t)
+                sources.setdefault(k, set()).add((kind, str(c.get("claim_id"))))
+    # one meaning: the targets linked by a shared label or a shared criterion (union-find over both)
+    parent = {}
+
+    def root(x):
+        while parent.setdefault(x, x) != x:
+            parent[x] = parent[parent[x]]
+            x = parent[x]
+        return x
+
+    for k, t in out.items():
+        for node in [("label", str(t["label"]))] + sorted(sources[k]):
+            parent[root(node)] = root(("label", str(t["label"])))
+    first = {}
+    for t in out.values():
+        first.setdefault(root(("label", str(t["label"]))), str(t["label"]))
+    return [dict(t, legend_key=first[root(("label", str(t["label"])))]) for t in out.values()]
 
 
 def _with_targets(panels: list[Panel], targets: list[dict]) -> list[Panel]:

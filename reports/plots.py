@@ -15,6 +15,7 @@ from __future__ import annotations
 import base64
 import io
 import os
+import re
 from dataclasses import dataclass, field
 
 import matplotlib
@@ -89,7 +90,9 @@ def make_series(runs: list[dict], by_case: bool, table: str = "df") -> list[Seri
 @dataclass(frozen=True)
 class Ref:
     """A reference line: horizontal at y (from t0 to t1 when given) or, with t set, vertical; with
-    ``about`` a history column, the line follows it: that column (of the first series holding it) + y."""
+    ``about`` a history column, the line follows it: that column (of the first series holding it) + y.
+    ``key``: what the line means (default: its label); the lines of one key get one colour and one legend
+    entry, e.g. each plant's own "β step 1: +6.01° ±0.60°" and "+5.98° ±0.60°" (one criterion, two runs)."""
 
     label: str
     y: float | None = None
@@ -97,6 +100,7 @@ class Ref:
     t0: float | None = None
     t1: float | None = None
     about: str = ""
+    key: str = ""
 
 
 @dataclass(frozen=True)
@@ -118,10 +122,46 @@ def failure_onsets(series: list[Series]) -> list[float]:
     return sorted(times)
 
 
+def _ref_key(ref: Ref) -> str:
+    return ref.key or ref.label
+
+
 def _ref_colours(panels: list[Panel]) -> dict[str, str]:
-    """One colour per distinct reference label over the whole figure (its shared legend names each once)."""
-    labels = list(dict.fromkeys(ref.label for p in panels for ref in p.refs))
-    return {lab: REF_COLORS[i % len(REF_COLORS)] for i, lab in enumerate(labels)}
+    """One colour per distinct reference (its key: what it means) over the whole figure (its shared legend
+    names each once)."""
+    keys = list(dict.fromkeys(_ref_key(ref) for p in panels for ref in p.refs))
+    return {k: REF_COLORS[i % len(REF_COLORS)] for i, k in enumerate(keys)}
+
+
+_NUMBER = re.compile(r"[+\-−]?\d+(?:\.\d+)?")
+
+
+def _merged_label(labels: list[str]) -> str:
+    """One legend text for the lines of one meaning whose labels differ only in their numbers (each run's own
+    target: "β step 1: +6.01° ±0.60°" and "β step 1: +5.98° ±0.60°" -> "β step 1: +6.01/+5.98° ±0.60°"; three
+    or more values as their range "+5.97…+6.01°"); labels that differ in words are joined with " / "."""
+    labels = list(dict.fromkeys(labels))
+    if len(labels) == 1:
+        return labels[0]
+    skeletons = [_NUMBER.split(lab) for lab in labels]
+    numbers = [_NUMBER.findall(lab) for lab in labels]
+    if any(sk != skeletons[0] for sk in skeletons):
+        return " / ".join(labels)
+    merged = []
+    for column in zip(*numbers):
+        values = {}
+        for text in column:
+            values.setdefault(float(text.replace("−", "-")), text)
+        if len(values) == 1:
+            merged.append(column[0])
+        elif len(values) == 2:
+            merged.append("/".join(values.values()))
+        else:
+            merged.append(f"{values[min(values)]}…{values[max(values)]}")
+    out = skeletons[0][0]
+    for number, rest in zip(merged, skeletons[0][1:]):
+        out += number + rest
+    return out
 
 
 def _series_label(s: Series, series: list[Series], by_case: bool) -> str:
@@ -153,10 +193,13 @@ def _draw_panel(ax, series: list[Series], panel: Panel, onsets: list[float], ref
                 label = "relaxed ref (dotted, trace colour)" if len(series) > 1 else kind
             else:
                 label = kind if not drawn or len(series) == 1 else f"{kind} ({escape(s.name)})"
-            ax.plot(s.df.t_s, y, label=label, **style)
+            line, = ax.plot(s.df.t_s, y, label=label, **style)
+            if "color" in COMMAND_STYLE[kind]:  # drawn alike for every series: one legend entry, the kind's
+                line.set_gid(f"{LEGEND_GROUP}command:{kind}")
             drawn.append(y)
     for ref in panel.refs:
-        style = dict(REF_STYLE, color=ref_colour[ref.label])
+        key = _ref_key(ref)
+        style = dict(REF_STYLE, color=ref_colour[key], gid=LEGEND_GROUP + "ref:" + key)
         if ref.t is not None:
             ax.axvline(ref.t, label=escape(ref.label), **style)
         elif ref.about:
@@ -180,6 +223,32 @@ def _draw_panel(ax, series: list[Series], panel: Panel, onsets: list[float], ref
         ax.axvline(t, label=f"failure onset ({t:.2f} s)", **FAILURE_STYLE)
     ax.set_ylabel(panel.ylabel)
     ax.grid(True, alpha=0.3)
+
+
+LEGEND_GROUP = "legend:"  # an artist's gid: the legend entry it shares with the artists of the same gid
+
+
+def _legend_entries(series: list[Series], axes, by_case: bool) -> dict:
+    """The figure legend's {text: handle}: a comparison's run and plant proxies first, then the panels'
+    artists, one entry per meaning (artists of one legend group: a command drawn alike for every series, a
+    reference line of one key) under one text (:func:`_merged_label`), and one per text (several refs share
+    one)."""
+    groups = {}
+    for ax in axes:
+        for h, lab in zip(*ax.get_legend_handles_labels()):
+            gid = h.get_gid() or ""
+            group = gid if gid.startswith(LEGEND_GROUP) else "label:" + lab
+            groups.setdefault(group, (h, []))[1].append(lab)
+    entries = {}
+    for h, lab in (_proxies(series) if by_case else []):
+        entries.setdefault(lab, h)
+    for group, (h, labels) in groups.items():
+        if group.startswith(LEGEND_GROUP + "command:") and len(set(labels)) > 1:
+            text = group.removeprefix(LEGEND_GROUP + "command:")
+        else:
+            text = _merged_label(labels)
+        entries.setdefault(text, h)
+    return entries
 
 
 def _proxies(series: list[Series]) -> list[tuple]:
@@ -274,12 +343,7 @@ def overlay(series: list[Series], panels: list[Panel], title: str, width_in: flo
             if reuse else new_axes(len(panels), 1, width_in)
         for ax, panel in zip(axes, panels):
             _draw_panel(ax, series, panel, onsets, ref_colour, by_case)
-        entries = {}
-        for h, lab in (_proxies(series) if by_case else []):
-            entries.setdefault(lab, h)
-        for ax in axes:
-            for h, lab in zip(*ax.get_legend_handles_labels()):
-                entries.setdefault(lab, h)  # one entry per label (several refs share one text)
+        entries = _legend_entries(series, axes, by_case)
         labels, ncol, rows = _legend_layout(list(entries.keys()))
         top_in = TITLE_IN + LEGEND_ROW_IN * rows
         height = top_in + PANEL_IN * len(panels) + GAP_IN * (len(panels) - 1) + BOTTOM_IN

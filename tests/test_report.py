@@ -429,6 +429,46 @@ def test_a_comparison_of_laws_has_one_legend_entry_per_run_and_plant_and_one_col
     assert len({row[0] for row in table.rows}) == len(table.rows)  # one row per quantity: the runs are columns
 
 
+def test_a_target_judged_on_both_plants_has_one_legend_entry(truth_runs, tmp_path):
+    """Issue 25: each plant's own target of one criterion ("β step 1: +6.01° ±0.60°" on truth, "+5.98°" on
+    JSBSim, from each plant's trim β) is one legend entry naming both values, in one colour; the lines drawn
+    stay each plant's own. The β tracking figure of this pair had 18 entries (each step target twice, pilot and
+    HQ model twice; validate's beta-pulse 19), now 12."""
+    from harness.criteria import as_dicts, judge_info
+    src = truth_runs["beta-pulse"]
+    jsb = _copy_with(src, tmp_path / "jsbsim", lambda info: info.update(plant="jsbsim"))
+    hist = metrics.read_history(jsb)
+    for col in ("beta_deg", "beta_pilot_deg", "beta_hq_deg", "beta_ref_deg"):
+        hist[col] -= 0.03  # another trim beta: the plant's own step targets
+    hist.to_csv(jsb / "history.csv", index=False)
+    info = json.loads((jsb / "run.json").read_text())
+    m = json.loads((jsb / "metrics.json").read_text())
+    m["criteria"] = as_dicts(judge_info(hist, metrics.read_modes(jsb), None, info))
+    (jsb / "metrics.json").write_text(json.dumps(m))
+    runs = [load_run(src), load_run(jsb)]
+    for r in runs:
+        r.update(label="beta-pulse", case_index=0)
+    series = plots.make_series(runs, by_case=False)
+    targets = figures.run_targets(runs)
+    step1 = [t for t in targets if t["label"].startswith("β step 1: +")]
+    assert len(step1) == 2 and step1[0]["label"] != step1[1]["label"], step1  # each plant's own
+    panels = figures._with_targets(figures._specs("beta_pulse", True, runs[0]["info"], series)[0][2], targets)
+    fig = plots.overlay(series, panels, "beta")
+    legend = [t.get_text().replace("\n", " ") for t in fig.legends[0].get_texts()]
+    assert legend.count("pilot") == 1 and legend.count("HQ model") == 1 and not any("(JSBSim)" in t for t in legend)
+    one = [t for t in legend if t.startswith("β step 1: +")]
+    values = [re.search(r"[+-]\d+\.\d+", t["label"]).group() for t in step1]
+    assert one == [f"β step 1: {values[0]}/{values[1]}° ±0.60°, reached by 2.00 s"], legend
+    for prefix in ("β step 1: overshoot", "β step 2: +", "β step 2: overshoot", "α hold"):
+        assert sum(t.startswith(prefix) for t in legend) <= 1, (prefix, legend)
+    assert len(legend) == 12, legend
+    # both plants' lines are drawn, in one colour (the entry's)
+    lines = [c for ax in fig.axes for c in ax.collections if c.get_label() in {t["label"] for t in step1}]
+    assert {c.get_label() for c in lines} == {t["label"] for t in step1}
+    assert len({tuple(c.get_colors()[0]) for c in lines}) == 1
+    assert _drawn(fig, step1[0]["label"]) != _drawn(fig, step1[1]["label"])
+
+
 def _figures_of(section):
     from reports.document import Figure, Section
     for b in section.blocks:
