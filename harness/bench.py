@@ -193,8 +193,12 @@ def _load() -> str:
 @contextlib.contextmanager
 def busy_cores(n: int):
     """``n`` other processes each spinning a pure-Python busy loop for the duration of the block (the
-    real-time condition of issue 24's budget: the other core busy), stopped by their own pids after."""
-    procs = [subprocess.Popen([sys.executable, "-c", "while True: pass"]) for _ in range(n)]
+    real-time condition of issue 24's budget: the other core busy), stopped by their own pids after; a loop
+    whose parent is gone (the bench killed) stops by itself within a fraction of a second."""
+    loop = ("import os\nparent = os.getppid()\nwhile os.getppid() == parent:\n"
+            "    for _ in range(200_000):\n        pass\n")
+    procs = [subprocess.Popen([sys.executable, "-c", loop], stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL)
+             for _ in range(n)]
     try:
         time.sleep(0.2)  # every loop is spinning
         print(f"busy loops beside the measurement: pids {', '.join(str(p.pid) for p in procs)}; load average {_load()}")

@@ -12,7 +12,8 @@ from harness.cli import main
                                   ["bench", "--plants", "--concurrent", "2"], ["bench", "--plants", "--steps-repeat", "0"],
                                   ["bench", "--identification", "--busy", "0"], ["bench", "--busy", "1"],
                                   ["bench", "--identification", "--concurrent", "2"], ["bench", "--plants", "--busy", "1"],
-                                  ["bench", "--identification", "--busy", "one"]])
+                                  ["bench", "--identification", "--busy", "one"],
+                                  ["bench", "--identification", "--busy", "100000"]])
 def test_bench_bad_flags_exit_2_one_line(argv, capsys):
     assert main(argv) == 2
     err = capsys.readouterr().err.strip()
@@ -107,3 +108,27 @@ def test_busy_cores_spin_for_the_block_and_stop_after(capsys):
     assert procs[0].poll() is not None
     out = capsys.readouterr().out
     assert f"pids {procs[0].pid}" in out and "load average" in out
+
+
+def test_a_busy_loop_stops_by_itself_when_the_bench_is_killed(tmp_path):
+    """A bench killed inside busy_cores (no chance to stop its loops): each loop sees its parent gone and ends."""
+    import os
+    import subprocess
+    import sys
+    import time
+    script = ("import os, sys\nfrom harness import bench\nwith bench.busy_cores(1) as procs:\n"
+              "    print(procs[0].pid, flush=True)\n    os._exit(0)\n")
+    out = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=60, check=True)
+    pid = int(out.stdout.split()[-1])
+    deadline = time.monotonic() + 10.0
+    while time.monotonic() < deadline:
+        try:
+            stat = open(f"/proc/{pid}/stat").read()
+        except FileNotFoundError:
+            break
+        if stat.rsplit(")", 1)[1].split()[0] == "Z":  # ended, not yet reaped by its new parent
+            break
+        time.sleep(0.05)
+    else:
+        os.kill(pid, 9)
+        raise AssertionError(f"busy loop {pid} still spinning 10 s after its bench ended")

@@ -112,6 +112,8 @@ def cmd_bench(args) -> int:
         return 0
     if args.busy is not None and args.busy < 1:
         raise UserError(f"bench: --busy must be >= 1 (busy-loop processes beside the measurement), got {args.busy}")
+    if args.busy is not None and args.busy > (os.cpu_count() or 1):
+        raise UserError(f"bench: --busy {args.busy:,}: at most one busy loop per core ({os.cpu_count() or 1} here)")
     if (args.busy is not None or args.identification) and (args.concurrent is not None or args.companion):
         raise UserError("bench: --identification/--busy measure in this process; they take no --concurrent")
     if args.identification or args.busy is not None:
