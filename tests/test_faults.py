@@ -540,6 +540,32 @@ def test_a_signal_during_start_up_is_interrupted_never_a_traceback():
     assert 130 in codes  # some signals landed inside vvroll's start-up and were handled
 
 
+def test_a_signal_wrapped_by_an_import_is_interrupted(monkeypatch, capsys):
+    """CI's start-up test once caught a SIGINT inside numpy's import, in ``finfo``'s class body: Python
+    3.11 re-raises an exception from ``__set_name__`` as "RuntimeError: Error calling __set_name__ ...",
+    the signal as its cause, and main() printed that traceback. The signal behind any exception is an
+    interruption (status 130, one line); an exception with no signal behind it is still raised."""
+    import harness.cli as cli
+
+    def importing(*_):
+        try:
+            raise interrupt.Interrupted("SIGINT")
+        except interrupt.Interrupted as exc:
+            raise RuntimeError("Error calling __set_name__ on 'cached_property' instance 'epsneg' in 'finfo'") from exc
+
+    monkeypatch.setattr(cli, "build_parser", importing)
+    assert main(["list"]) == 130
+    assert capsys.readouterr().err == "interrupted (SIGINT)\n"
+
+    def bug(*_):
+        raise RuntimeError("a bug of ours")
+
+    monkeypatch.setattr(cli, "build_parser", bug)
+    monkeypatch.setitem(interrupt._state, "received", None)
+    with pytest.raises(RuntimeError, match="a bug of ours"):
+        main(["list"])
+
+
 def test_console_main_runs_nothing_outside_its_handlers(monkeypatch):
     """`vvroll`'s entry point: a signal at any point of it is status 130. Its `import gc` ran before the try,
     so a Ctrl-C there was a KeyboardInterrupt traceback (status -2; 1 in 20 random SIGINTs of `vvroll list`

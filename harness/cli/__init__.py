@@ -51,16 +51,21 @@ def main(argv=None) -> int:
         return _fail(f"error: {exc}")
     except KeyboardInterrupt as exc:
         return _fail(f"interrupted{f' ({exc})' if str(exc) else ''}", 130)
-    except ImportError:
-        if interrupt.received():  # a signal while a module loaded: numpy reports it as an ImportError
-            return _fail(f"interrupted ({interrupt.received()})", 130)
-        raise
     except BrokenPipeError:  # output piped into head & co.
         _silence_stdout()
         sys.stderr.close()
         return 0
     except OSError as exc:  # the environment, not a bug: a full disk, a read-only or vanished folder
         return _fail(f"error: {describe_os_error(exc)}")
+    except Exception as exc:
+        # A signal inside a call that re-raises it as another exception is that signal: numpy reports
+        # one while a module loads as an ImportError; Python 3.11 wraps one raised in a class body's
+        # __set_name__ (numpy's finfo, at import) in a RuntimeError, the signal as its cause.
+        if (signal_exc := interrupt.in_chain(exc)) is not None:
+            return _fail(f"interrupted ({signal_exc})", 130)
+        if isinstance(exc, ImportError) and interrupt.received():
+            return _fail(f"interrupted ({interrupt.received()})", 130)
+        raise
     try:
         sys.stdout.flush()  # a full stdout must fail here, with a message, not at exit
     except BrokenPipeError:
