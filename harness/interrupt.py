@@ -69,13 +69,15 @@ def deferred():
         raise Interrupted(name)
 
 
-def in_chain(exc: BaseException) -> Interrupted | None:
-    """The handled signal behind ``exc``, if any: a signal raised inside a call that turns it into
-    another exception (a compiled function returning with it set gives "SystemError: ... returned a
-    result with an exception set", the signal as its cause) is that signal, not a crash."""
+def in_chain(exc: BaseException) -> KeyboardInterrupt | None:
+    """The signal behind ``exc``, if any: a signal raised inside a call that turns it into another
+    exception (a compiled function returning with it set gives "SystemError: ... returned a result
+    with an exception set"; Python 3.11 wraps one raised in a class body's ``__set_name__`` in a
+    RuntimeError), the signal as its cause or context, is that signal, not a crash. Python's own
+    KeyboardInterrupt (a Ctrl-C before :func:`install`) counts as well as ours (str() "" for it)."""
     seen = set()
     while exc is not None and id(exc) not in seen:
-        if isinstance(exc, Interrupted):
+        if isinstance(exc, KeyboardInterrupt):
             return exc
         seen.add(id(exc))
         exc = exc.__cause__ or exc.__context__

@@ -339,7 +339,7 @@ def _loop(flight: _Flight, writer, progress):
         status, message = "interrupted", f"interrupted ({exc or 'SIGINT'}) at t={k * DT_S:.2f} s"
     except Exception as exc:
         if (signal_exc := interrupt.in_chain(exc)) is not None:  # a signal inside a compiled call or a law
-            status, message = "interrupted", f"interrupted ({signal_exc}) at t={k * DT_S:.2f} s"
+            status, message = "interrupted", f"interrupted ({str(signal_exc) or 'SIGINT'}) at t={k * DT_S:.2f} s"
         elif isinstance(exc, laws.LawError):  # the law raised or returned something unusable: its message says which
             status, message = "error", str(exc)
             record.info["traceback"] = traceback.format_exc()

@@ -540,7 +540,9 @@ def test_a_signal_during_start_up_is_interrupted_never_a_traceback():
     assert 130 in codes  # some signals landed inside vvroll's start-up and were handled
 
 
-def test_a_signal_wrapped_by_an_import_is_interrupted(monkeypatch, capsys):
+@pytest.mark.parametrize("signal_exc", [interrupt.Interrupted("SIGINT"), KeyboardInterrupt()],
+                         ids=["ours", "python's own, before install"])
+def test_a_signal_wrapped_by_an_import_is_interrupted(monkeypatch, capsys, signal_exc):
     """CI's start-up test once caught a SIGINT inside numpy's import, in ``finfo``'s class body: Python
     3.11 re-raises an exception from ``__set_name__`` as "RuntimeError: Error calling __set_name__ ...",
     the signal as its cause, and main() printed that traceback. The signal behind any exception is an
@@ -549,8 +551,8 @@ def test_a_signal_wrapped_by_an_import_is_interrupted(monkeypatch, capsys):
 
     def importing(*_):
         try:
-            raise interrupt.Interrupted("SIGINT")
-        except interrupt.Interrupted as exc:
+            raise signal_exc
+        except KeyboardInterrupt as exc:
             raise RuntimeError("Error calling __set_name__ on 'cached_property' instance 'epsneg' in 'finfo'") from exc
 
     monkeypatch.setattr(cli, "build_parser", importing)

@@ -16,6 +16,7 @@ import os
 import sys
 
 try:
+    from harness import interrupt
     from harness.cli.args import EXIT_USAGE, Parser, UserError
 except KeyboardInterrupt:  # Ctrl-C while `vvroll` or `python -m harness.cli` imports this package
     print("interrupted", file=sys.stderr)
@@ -36,11 +37,14 @@ def main(argv=None) -> int:
     """The command line; every exit path inside the ``try`` (a signal while the parser is built or
     the modules imported included: "interrupted", status 130, never a traceback)."""
     try:
-        from harness import interrupt
         from harness.rundir import OutputError, describe_os_error
         from harness.threads import pin_blas_threads
     except KeyboardInterrupt:
         return _fail("interrupted", 130)
+    except Exception as exc:  # a Ctrl-C an import re-raised as another exception (see below)
+        if interrupt.in_chain(exc) is not None:
+            return _fail("interrupted", 130)
+        raise
     try:
         pin_blas_threads()  # before any computing; worker processes inherit it (harness.threads)
         interrupt.install()  # SIGTERM and SIGHUP end a run like Ctrl-C (harness.interrupt)
@@ -62,7 +66,7 @@ def main(argv=None) -> int:
         # one while a module loads as an ImportError; Python 3.11 wraps one raised in a class body's
         # __set_name__ (numpy's finfo, at import) in a RuntimeError, the signal as its cause.
         if (signal_exc := interrupt.in_chain(exc)) is not None:
-            return _fail(f"interrupted ({signal_exc})", 130)
+            return _fail(f"interrupted ({str(signal_exc) or 'SIGINT'})", 130)
         if isinstance(exc, ImportError) and interrupt.received():
             return _fail(f"interrupted ({interrupt.received()})", 130)
         raise
