@@ -39,6 +39,7 @@ class JSBSimPlant:
         self.fdm = jsbsim_fdm.new_fdm(dt_s, config)
         self._surface_nodes = jsbsim_fdm.property_nodes(self.fdm, jsbsim_fdm.SURFACE_PROPERTIES)
         self._state_nodes = jsbsim_fdm.property_nodes(self.fdm, jsbsim_fdm.STATE_PROPERTIES)
+        self._state_getters = [node.get_double_value for node in self._state_nodes]
         self.actuators = Actuators(self.actuator_settings)
         self.trim: Trim | None = None
         self.t_s = 0.0
@@ -78,17 +79,18 @@ class JSBSimPlant:
         self.actuators.set_command(command.as_tuple())
         n = max(1, int(round(duration_s / self.dt_s)))
         _, ends = self.actuators.run(self.dt_s, n)  # every sub-step's deflections, one compiled call
-        de_node, da_node, dr_node = self._surface_nodes
-        run = self.fdm.run
+        set_de, set_da, set_dr = (node.set_double_value for node in self._surface_nodes)
+        run, dt_s, gusts, t_s = self.fdm.run, self.dt_s, self.pending_gusts, self.t_s
         for de, da, dr in ends.tolist():
-            if self.pending_gusts and self.t_s + 1e-9 >= self.pending_gusts[0].t_s:
-                jsbsim_fdm.start_cosine_gust(self.fdm, self.pending_gusts.pop(0))
-            de_node.set_double_value(de)  # what jsbsim_fdm.set_surfaces writes, by node
-            da_node.set_double_value(da)
-            dr_node.set_double_value(dr)
+            if gusts and t_s + 1e-9 >= gusts[0].t_s:
+                jsbsim_fdm.start_cosine_gust(self.fdm, gusts.pop(0))
+            set_de(de)  # what jsbsim_fdm.set_surfaces writes, by node
+            set_da(da)
+            set_dr(dr)
             run()
-            self.t_s += self.dt_s
-        values = [node.get_double_value() for node in self._state_nodes]
+            t_s += dt_s  # the same sums as self.t_s += dt_s every sub-step
+            self.t_s = t_s
+        values = [get() for get in self._state_getters]
         self._check(values)
         return self._state_of(values)
 
@@ -108,7 +110,7 @@ class JSBSimPlant:
             raise PlantDivergence(self.t_s, f"altitude {h:.0f} ft: hit the ground")
 
     def state(self) -> PlantState:
-        return self._state_of([node.get_double_value() for node in self._state_nodes])
+        return self._state_of([get() for get in self._state_getters])
 
     def _state_of(self, values) -> PlantState:
         """The PlantState of the values read (jsbsim_fdm.STATE_PROPERTIES order): one compiled call
@@ -118,19 +120,14 @@ class JSBSimPlant:
         p, q, r, alpha_s, beta, phi_s, theta_s, psi_s = frames_kernel.body_to_stab(
             u, v, w, p_b, q_b, r_b, phi_b, theta_b, psi_b, self.trim.alpha_body_rad)
         north, east = navigation.north_east_ft(lat, lon, h)
-        de, da, dr = self.actuators.position.tolist()  # floats (unpacking the array: numpy scalars, 8x slower)
-        rde, rda, rdr = self.actuators.rate_rad_s().tolist()
-        return PlantState(
-            t_s=self.t_s, p_stab_rad_s=p, q_stab_rad_s=q, r_stab_rad_s=r,
-            alpha_stab_rad=alpha_s, beta_rad=beta, theta_stab_rad=theta_s, phi_stab_rad=phi_s,
-            elevator_rad=de, aileron_rad=da, rudder_rad=dr,
-            elevator_rate_rad_s=rde, aileron_rate_rad_s=rda, rudder_rate_rad_s=rdr,
-            alpha_body_rad=alpha_b, mach=mach, altitude_ft=h,
-            nz_g=nz, surfaces_saturated=self.actuators.saturation_events,
-            rate_limited=tuple(self.actuators.rate_limited.tolist()),
-            psi_stab_rad=psi_s, gamma_rad=gamma, tas_fps=vt,
-            north_ft=north, east_ft=east, latitude_deg=lat, longitude_deg=lon,
-        )
+        act = self.actuators
+        de, da, dr = act.position.tolist()  # floats (unpacking the array: numpy scalars, 8x slower)
+        rde, rda, rdr = act.rate_rad_s().tolist()
+        return PlantState.from_values((  # PlantState's field order (state_reference: the same by name)
+            self.t_s, p, q, r, alpha_s, beta, theta_s, phi_s,
+            de, da, dr, rde, rda, rdr,
+            alpha_b, mach, h, nz, act.saturation_events, tuple(act.rate_limited.tolist()),
+            psi_s, gamma, vt, north, east, lat, lon))
 
     def step_reference(self, command: SurfaceCommand, duration_s: float) -> PlantState:
         """The Python reference of :meth:`step`: the actuators' Python step, surfaces written by name."""

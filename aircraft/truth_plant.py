@@ -183,23 +183,18 @@ class TruthModelPlant:
         trim = self.trim
         de, da, dr = surfaces_rad
         rde, rda, rdr = rates_rad_s
-        return PlantState(
-            t_s=self.t_s, p_stab_rad_s=p, q_stab_rad_s=q, r_stab_rad_s=r,
-            alpha_stab_rad=alpha, beta_rad=beta, theta_stab_rad=theta, phi_stab_rad=phi,
-            elevator_rad=de, aileron_rad=da, rudder_rad=dr,
-            elevator_rate_rad_s=rde, aileron_rate_rad_s=rda, rudder_rate_rad_s=rdr,
-            alpha_body_rad=alpha + (trim.alpha_body_rad if trim else 0.0),
-            mach=trim.condition.mach if trim else float("nan"),
-            altitude_ft=tr.altitude_ft, nz_g=nz_g, surfaces_saturated=self.actuators.saturation_events,
-            rate_limited=tuple(self.actuators.rate_limited.tolist()),
-            psi_stab_rad=tr.psi_stab_rad, gamma_rad=tr.gamma_rad, tas_fps=tr.tas_fps, north_ft=tr.north_ft,
-            east_ft=tr.east_ft, latitude_deg=tr.latitude_deg, longitude_deg=tr.longitude_deg,
-        )
+        return PlantState.from_values((  # PlantState's field order, t_s ... longitude_deg
+            self.t_s, p, q, r, alpha, beta, theta, phi,
+            de, da, dr, rde, rda, rdr,
+            alpha + (trim.alpha_body_rad if trim else 0.0),  # alpha_body_rad
+            trim.condition.mach if trim else float("nan"),  # mach
+            tr.altitude_ft, nz_g, self.actuators.saturation_events, tuple(self.actuators.rate_limited.tolist()),
+            tr.psi_stab_rad, tr.gamma_rad, tr.tas_fps, tr.north_ft, tr.east_ft, tr.latitude_deg, tr.longitude_deg))
 
     def state(self) -> PlantState:
-        p, q, r, v_u, w_u, theta, phi = (float(v) for v in self.x)
-        de, da, dr = (float(v) for v in self.actuators.position)
-        rde, rda, rdr = (float(v) for v in self.actuators.rate_rad_s())
+        p, q, r, v_u, w_u, theta, phi = self.x.tolist()  # floats, as float(v) of each
+        de, da, dr = self.actuators.position.tolist()
+        rde, rda, rdr = self.actuators.rate_rad_s().tolist()
         alpha = math.atan(w_u)
         beta = math.atan(v_u)
         tas = self.derivatives.u_bar_fps * math.sqrt(1.0 + v_u * v_u + w_u * w_u)

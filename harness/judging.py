@@ -11,6 +11,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import pandas as pd
+
 from harness import criteria, law_needs, metrics
 from harness.record import RunRecord
 
@@ -24,12 +26,22 @@ def claim_set(info: dict) -> tuple[str | None, bool]:
             scen.get("group") == "paper" and bool(choice.get("gate", True)))
 
 
+def _object_columns(df: pd.DataFrame) -> pd.DataFrame:
+    """``df`` with its column labels in an object Index (the same values and labels, no data copied):
+    pandas 3 labels the columns of a frame built from a dict or read from a CSV with a "str" Index,
+    in which each ``df[name]`` the criteria make (~180 per run) costs about twice as much as in an
+    object Index (31 against 14 us a lookup, timeit, pandas 3.0)."""
+    if df.columns.dtype == object:
+        return df
+    return df.set_axis(pd.Index(df.columns.tolist(), dtype=object), axis=1)
+
+
 def judge(record: RunRecord) -> RunRecord:
     """Fill ``record.claims``, ``record.criteria``, ``record.summary`` (with the verdict counts) and
     ``record.controller_ms`` (the timing summary, kept out of metrics.json: not deterministic).
     Returns the record."""
-    history, modes = record.history.frame(), record.modes.frame()
-    timing = record.timing.frame() if record.timing is not None else None
+    history, modes = _object_columns(record.history.frame()), _object_columns(record.modes.frame())
+    timing = _object_columns(record.timing.frame()) if record.timing is not None else None
     claims, gating = claim_set(record.info)
     record.claims = metrics.evaluate_tables(history, modes, claims, gating=gating)
     record.criteria = criteria.judge_info(history, modes, timing, record.info)

@@ -98,8 +98,9 @@ class LiveTable:
         self._nines = np.array([f == "%.9g" for f in self.num_fmt])
         self.num = np.empty((max(int(capacity), 1), len(self.num_at)))
         self.text: list[list[str]] = [[] for _ in self.text_at]
-        self.n = 0
+        self.n = 0  # rows appended, the pending ones included
         self.rounded = 0  # rows [0, rounded) hold the written values (round9)
+        self._pending: list = []  # the numeric values of the last rows appended by append_own, not yet in num
         fields = [""] * len(table.columns)
         for j, i in enumerate(self.num_at):
             fields[i] = self.num_fmt[j]
@@ -110,16 +111,59 @@ class LiveTable:
     def __len__(self) -> int:
         return self.n
 
+    def _grow(self, rows: int) -> None:
+        if rows > len(self.num):
+            self.num = np.concatenate([self.num, np.empty((max(rows, 2 * len(self.num)) - len(self.num),
+                                                           self.num.shape[1]))])
+
     def append(self, numbers, texts=()) -> None:
-        if self.n == len(self.num):
-            self.num = np.concatenate([self.num, np.empty_like(self.num)])
+        """One row: the numeric values converted to float64 now (numpy's conversion; a value it cannot
+        convert raises here, in the step that made it, and the row is not added)."""
+        self._settle()
+        self._grow(self.n + 1)
         self.num[self.n] = numbers
         for column, value in zip(self.text, texts):
             column.append(value)
         self.n += 1
 
+    def append_own(self, numbers, texts=()) -> None:
+        """One row of numbers the harness computed itself (floats, ints, bools: the paper's law's step,
+        the plant's state), kept as given and converted with the other pending rows at the next read
+        (:meth:`_settle`): the same float64 values as :meth:`append`, one numpy conversion for all of
+        them (a 58-column history row: ~5 us a row appended one at a time, ~1.5 us pending; timeit)."""
+        self._pending.append(numbers)
+        for column, value in zip(self.text, texts):
+            column.append(value)
+        self.n += 1
+
+    def _settle(self) -> None:
+        """Move the pending rows into ``num``: one np.array of them when numpy reads them as numbers of
+        the table's width; else row by row as :meth:`append` converts them (raising as it does)."""
+        rows = self._pending
+        if not rows:
+            return
+        self._pending = []
+        start = self.n - len(rows)
+        self._grow(self.n)
+        try:
+            block = np.array(rows)
+        except (TypeError, ValueError):
+            block = None
+        if block is not None and block.dtype.kind in "biuf" and block.shape == (len(rows), self.num.shape[1]):
+            self.num[start:self.n] = block
+            return
+        for i, row in enumerate(rows):
+            try:
+                self.num[start + i] = row
+            except Exception:  # the table keeps the rows before it, as append leaves it
+                self.n = start + i
+                for column in self.text:
+                    del column[self.n:]
+                raise
+
     def round(self) -> None:
         """Round the rows appended since the last call to what the file holds (round9)."""
+        self._settle()
         if self.rounded < self.n and self._nines.any():
             block = self.num[self.rounded:self.n]
             block[:, self._nines] = round9(block[:, self._nines])
@@ -144,6 +188,7 @@ class LiveTable:
     def column(self, name: str) -> np.ndarray:
         """One column's values so far (rounded as written), a view for numeric columns."""
         i = self.names.index(name)
+        self._settle()
         if i in self.text_at:
             return np.array(self.text[self.text_at.index(i)], dtype=object)
         self.round()

@@ -152,13 +152,13 @@ def _setup(scenario: Scenario, plant_name: str, modes_every_steps: int, versions
     sensors = SensorModel(scenario.sensors, DT_S, scenario.seed) if scenario.sensors.active else None
     if sensors:
         sensors.reset(state)
-    run_info = {"scenario": asdict(scenario), "plant": plant_name, "trim": trim.to_dict(),
+    run_info = {"scenario": (scenario_dict := asdict(scenario)), "plant": plant_name, "trim": trim.to_dict(),
                 "initial_state": {k: v for k, v in asdict(state).items() if k != "extra"},
                 "derivatives": derivatives_for(INTACT).to_dict(),  # read back as JSON below
                 "controller_settings": settings.to_dict(),
                 "versions": versions_info if versions_info is not None else versions(), "seed": scenario.seed,
                 "plant_config": scenario.plant.to_dict(), "derivative_trim": d_trim.to_dict(),
-                "scenario_sha256": scenario_digest(scenario), "dt_s": DT_S, "plant_dt_s": plant.dt_s,
+                "scenario_sha256": scenario_digest(scenario, scenario_dict), "dt_s": DT_S, "plant_dt_s": plant.dt_s,
                 "sensors": scenario.sensors.to_dict(),
                 "atmosphere": scenario.atmosphere.to_dict(),
                 "atmosphere_flown": scenario.atmosphere.describe(plant_name, scenario.seed),
@@ -254,7 +254,7 @@ def _loop(flight: _Flight, writer, progress):
     degrees = math.degrees
     tau0, tau1, tau2 = (float(v) for v in tau)
     settings, law_name, frozen_time = flight.settings, flight.law_name, flight.frozen_time
-    rh_lq = type(ctl) is RecedingHorizonController  # the paper's law: its steps need no checking (fast path)
+    rh_lq = type(ctl) is RecedingHorizonController  # the paper's law: steps unchecked, rows of own numbers
     nan3 = (math.nan, math.nan, math.nan)
     # a law that gives no reference is judged on the paper's command models of the pilot input, run
     # here as the paper's law runs them (controller.prefilters.HandlingQualitiesModels, docs/laws.md)
@@ -292,7 +292,7 @@ def _loop(flight: _Flight, writer, progress):
                     hq, hq_by_harness = models, hq_by_harness + 1
             rel = step.reference_relaxed if step.reference_relaxed is not None else nan3
             lim = step.limiter if step.limiter is not None else laws.NO_LIMITER
-            history.append((
+            (history.append_own if rh_lq else history.append)((
                 t, degrees(state.phi_stab_rad), degrees(state.theta_stab_rad), state.p_stab_rad_s,
                 state.q_stab_rad_s, state.r_stab_rad_s, degrees(state.alpha_stab_rad),
                 degrees(state.alpha_body_rad), degrees(state.beta_rad),
@@ -312,7 +312,7 @@ def _loop(flight: _Flight, writer, progress):
                 degrees(m0), degrees(m1), degrees(m2)), (lim.status,))
             tm = step.timings_ms
             if rh_lq:
-                timing.append((t, tm["linearize"], tm["lq"], tm["limiter"], tm["lp_solve"], tm["identify"],
+                timing.append_own((t, tm["linearize"], tm["lq"], tm["limiter"], tm["lp_solve"], tm["identify"],
                                tm["guard"], tm["total"]))
             else:  # a stage the law does not time is empty; the whole step timed here when it does not say
                 tm = tm or {}

@@ -43,13 +43,14 @@ def git_commit() -> str:
         return "unknown"
 
 
-def scenario_digest(s: Scenario) -> str:
+def scenario_digest(s: Scenario, as_dict: dict | None = None) -> str:
     """SHA-256 of the scenario as flown (its canonical JSON, command-line overrides included; not
-    where the file lives, so the same maneuver has the same digest in any checkout)."""
-    content = {k: v for k, v in asdict(s).items() if k != "source"}
+    where the file lives, so the same maneuver has the same digest in any checkout). ``as_dict``:
+    ``asdict(s)`` when the caller has it already (harness.run's set-up); not modified."""
+    content = {k: v for k, v in (asdict(s) if as_dict is None else as_dict).items() if k != "source"}
     # the law's keys only when not the paper's law as it was before laws were selectable (issue 22): a
     # run of it keeps its identity (campaign --resume, fly's sibling check)
-    ctl = content["controller"]
+    ctl = content["controller"] = dict(content["controller"])  # a copy: the keys below are popped
     for key, default in (("law", "rh-lq"), ("linearization", "pointwise"), ("params", ())):
         if ctl.get(key) == default or (key == "params" and not ctl.get(key)):
             ctl.pop(key, None)

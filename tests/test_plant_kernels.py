@@ -270,3 +270,44 @@ def test_truth_kernel_in_turbulence_equals_the_reference(trim, derivatives_for, 
     fast.apply_failure("rudder", 0.5)
     _assert_same_flight(ref, fast, commands[20:], 0.01)
     assert fast.state() == fast.state_reference() == ref.state_reference()
+
+
+def test_plant_state_from_values_is_the_constructors():
+    """PlantState.from_values (what both plants build at 100 Hz) gives the state the dataclass's own
+    constructor gives for the same values in field order: every field, equality, frozen, a fresh
+    ``extra``; a wrong count is refused saying how many it needs."""
+    from aircraft.condition import PlantState
+    names = [f.name for f in dataclasses.fields(PlantState) if f.name != "extra"]
+    values = tuple(float(i) + 0.5 for i in range(len(names)))
+    fast, slow = PlantState.from_values(values), PlantState(*values)
+    assert fast == slow and repr(fast) == repr(slow)
+    assert [getattr(fast, n) for n in names] == list(values)
+    assert dataclasses.asdict(fast) == dataclasses.asdict(slow)
+    assert fast.extra == {} and fast.extra is not PlantState.from_values(values).extra
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        fast.t_s = 1.0
+    assert dataclasses.replace(fast, t_s=9.0).t_s == 9.0
+    with pytest.raises(TypeError, match=f"needs {len(names)} values"):
+        PlantState.from_values(values[:-1])
+
+
+def test_truth_plant_state_fields_by_name(trim, derivatives_for):
+    """The truth plant's state (built by position: PlantState.from_values) holds each value under its
+    own name: every field distinct, checked against the sources by name."""
+    from aircraft.navigation import Trajectory
+    plant = TruthModelPlant(derivatives_for)
+    plant.reset(trim)
+    plant.t_s = 0.125
+    tr = Trajectory(psi_stab_rad=21.0, gamma_rad=22.0, tas_fps=23.0, north_ft=24.0, east_ft=25.0,
+                    altitude_ft=26.0, latitude_deg=27.0, longitude_deg=28.0)
+    s = plant._plant_state(1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0, (8.0, 9.0, 10.0), (11.0, 12.0, 13.0), 14.0, tr)
+    assert (s.t_s, s.p_stab_rad_s, s.q_stab_rad_s, s.r_stab_rad_s, s.alpha_stab_rad, s.beta_rad) == \
+        (0.125, 1.0, 2.0, 3.0, 4.0, 5.0)
+    assert (s.theta_stab_rad, s.phi_stab_rad) == (6.0, 7.0)
+    assert (s.elevator_rad, s.aileron_rad, s.rudder_rad) == (8.0, 9.0, 10.0)
+    assert (s.elevator_rate_rad_s, s.aileron_rate_rad_s, s.rudder_rate_rad_s) == (11.0, 12.0, 13.0)
+    assert s.alpha_body_rad == 4.0 + trim.alpha_body_rad and s.mach == trim.condition.mach
+    assert (s.altitude_ft, s.nz_g, s.surfaces_saturated, s.rate_limited) == \
+        (26.0, 14.0, plant.actuators.saturation_events, (False, False, False))
+    assert (s.psi_stab_rad, s.gamma_rad, s.tas_fps, s.north_ft, s.east_ft, s.latitude_deg, s.longitude_deg) == \
+        (21.0, 22.0, 23.0, 24.0, 25.0, 27.0, 28.0)

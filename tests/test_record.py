@@ -41,6 +41,18 @@ def test_the_read_back_info_is_what_run_json_gives_back():
     assert fast["a"]["y"] == 0.1 and type(fast["nums"][0]) is float and fast["m"]["q"] == 1.0
 
 
+def test_run_json_holds_the_scenario_and_its_digest_from_one_asdict():
+    """The set-up builds asdict(scenario) once for run.json's scenario and its digest: the digest is
+    scenario_digest's own and the scenario keeps the controller keys the digest leaves out."""
+    from harness.run_identity import scenario_digest
+    for name in ("vv-roll-rudder-failure", "alpha-pulse"):
+        s = dataclasses.replace(scen.resolve(name), duration_s=0.05)
+        info = fly_record(s, "truth", versions_info={}).info
+        assert info["scenario_sha256"] == scenario_digest(s)
+        assert info["scenario"]["controller"] == json.loads(json.dumps(dataclasses.asdict(s.controller)))
+        assert info["scenario"]["controller"]["law"] == "rh-lq"
+
+
 def test_the_timing_summary_is_pandas_median_quantile_and_max():
     from harness.metrics import timing_summary
     rng = np.random.default_rng(7)
@@ -105,6 +117,42 @@ def _live(table: schema.Table, rows: list[list]) -> LiveTable:
         live.append([v for v, c in zip(r, table.columns) if c.fmt != "text"],
                     [v for v, c in zip(r, table.columns) if c.fmt == "text"])
     return live
+
+
+def test_rows_appended_own_are_the_rows_appended_one_by_one():
+    """LiveTable.append_own (the paper's law's rows, converted together at the next read) gives the
+    values, text, rounding and frame that append gives, read mid-run and at the end, mixed with append;
+    a value numpy cannot convert raises at the read and the table keeps the rows before it, as append
+    leaves it."""
+    rows = _random_history_rows(300)
+    rows[5][schema.HISTORY.names.index("t_s")] = np.float64(0.05)  # numpy scalars too
+    split = [([v for v, c in zip(r, schema.HISTORY.columns) if c.fmt != "text"],
+              [v for v, c in zip(r, schema.HISTORY.columns) if c.fmt == "text"]) for r in rows]
+    one, own = LiveTable(schema.HISTORY, capacity=2), LiveTable(schema.HISTORY, capacity=2)
+    for k, (numbers, texts) in enumerate(split):
+        one.append(numbers, texts)
+        (own.append if k % 7 == 3 else own.append_own)(tuple(numbers), texts)
+        if k in (0, 99, 150):
+            assert len(own) == len(one) and own.lines(0, len(own)) == one.lines(0, len(one))
+            np.testing.assert_array_equal(own.column("p_stab_rad_s"), one.column("p_stab_rad_s"))
+    assert own.header() + own.lines(0, len(own)) == one.header() + one.lines(0, len(one)) == \
+        _old_rows(schema.HISTORY, rows)
+    pd.testing.assert_frame_equal(own.frame(), one.frame(), check_exact=True)
+    bad = LiveTable(schema.HISTORY)
+    for k, (numbers, texts) in enumerate(split[:6]):
+        bad.append_own(tuple("x" if k == 4 and j == 3 else None if k == 2 and j == 3 else v
+                             for j, v in enumerate(numbers)), texts)
+    assert len(bad) == 6
+    with pytest.raises(ValueError, match="could not convert string to float: 'x'"):
+        bad.frame()
+    assert len(bad) == 4 and bad.lines(0, 2) == one.lines(0, 2) and bad.lines(3, 4) == one.lines(3, 4)
+    assert math.isnan(bad.num[2, 3])  # None: NaN, as append converts it
+    assert list(bad.column("lp_status")) == [r[1][0] for r in split[:4]]
+    wide = LiveTable(schema.TIMING)
+    wide.append_own((1.0,) * (len(schema.TIMING.columns) + 1))
+    with pytest.raises(ValueError):
+        wide.column("t_s")
+    assert len(wide) == 0
 
 
 def test_the_written_bytes_are_those_of_the_positional_rows():
