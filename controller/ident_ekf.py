@@ -272,20 +272,31 @@ class FilterErrorIdentifier:
     def estimate(self) -> Estimate:
         """Values and sd of every identified parameter (derivatives and intercepts), as of the last
         ``solve_every_steps`` boundary (the guard reads it at that rate; the filter runs every step); the
-        excitation measures of controller.ident_settings.Estimate (the same as excitation_from_cov, vectorized)."""
+        excitation measures of controller.ident_settings.Estimate (the same as excitation_from_cov). The
+        arithmetic in one compiled call (ident_kernel.gather; estimate_reference is the same in numpy, bit-equal)."""
         if self._estimate is None:
             lat, pit = self.filters["lateral"], self.filters["pitch"]
-            th = np.concatenate((lat.x[lat.n_x:], pit.x[pit.n_x:]))
-            flat = np.concatenate((lat.cov.ravel(), pit.cov.ravel()))  # gathers by index (_layout): one copy
-            var = np.maximum(flat[self._var_idx], 0.0)
-            values = dict(zip(self._names, th.tolist()))
-            sd = dict(zip(self._names, np.sqrt(var).tolist()))
-            excited = dict(zip(self._deriv_names, np.minimum(np.maximum(1.0 - var[self._deriv_idx] / self._deriv_var0,
-                                                                        0.0), 1.0).tolist()))
-            blocks = self._info_blocks
-            blocks.reshape(-1)[self._block_dest] = flat[self._block_src]
-            sign, logdet = np.linalg.slogdet(blocks)
-            bits = np.where(sign > 0, 0.5 * (self._row_logvar0 - logdet) / math.log(2.0), np.inf)
-            info_bits = dict(zip(ROWS, np.maximum(bits, 0.0).tolist()))
-            self._estimate = Estimate(values, sd, {}, self.resets, excited, info_bits)
+            th, sd, excited, bits = ident_kernel.gather(
+                lat.x[lat.n_x:], pit.x[pit.n_x:], lat.cov, pit.cov, self._var_idx, self._deriv_idx, self._deriv_var0,
+                self._block_src, self._block_dest, self._info_blocks, self._row_logvar0, math.log(2.0))
+            self._estimate = Estimate(dict(zip(self._names, th.tolist())), dict(zip(self._names, sd.tolist())), {},
+                                      self.resets, dict(zip(self._deriv_names, excited.tolist())),
+                                      dict(zip(ROWS, bits.tolist())))
         return self._estimate
+
+    def estimate_reference(self) -> Estimate:
+        """estimate() in numpy (the reference the compiled gather is tested bit-equal to); not cached."""
+        lat, pit = self.filters["lateral"], self.filters["pitch"]
+        th = np.concatenate((lat.x[lat.n_x:], pit.x[pit.n_x:]))
+        flat = np.concatenate((lat.cov.ravel(), pit.cov.ravel()))  # gathers by index (_layout): one copy
+        var = np.maximum(flat[self._var_idx], 0.0)
+        values = dict(zip(self._names, th.tolist()))
+        sd = dict(zip(self._names, np.sqrt(var).tolist()))
+        excited = dict(zip(self._deriv_names, np.minimum(np.maximum(1.0 - var[self._deriv_idx] / self._deriv_var0,
+                                                                    0.0), 1.0).tolist()))
+        blocks = np.tile(np.eye(5), (len(self._row_ix), 1, 1))
+        blocks.reshape(-1)[self._block_dest] = flat[self._block_src]
+        sign, logdet = np.linalg.slogdet(blocks)
+        bits = np.where(sign > 0, 0.5 * (self._row_logvar0 - logdet) / math.log(2.0), np.inf)
+        info_bits = dict(zip(ROWS, np.maximum(bits, 0.0).tolist()))
+        return Estimate(values, sd, {}, self.resets, excited, info_bits)

@@ -211,6 +211,48 @@ def _monitor(nu, channel_of, short, base, up, down, base_n, t_s, c, scale):
     return scale, fired[0], fired[1]
 
 
+@njit(cache=True)
+def _gather(th_lat, th_pit, cov_lat, cov_pit, var_idx, deriv_idx, deriv_var0, block_src, block_dest, blocks,
+            row_logvar0, ln2):
+    """FilterErrorIdentifier.estimate's arithmetic in one call (its numpy form, element by element in the same
+    order: bit-equal, tests/test_ident_filter_error.py): the parameters th (lateral's then pitch's), their
+    variances from the two covariances laid end to end (flat indices var_idx; below 0 -> 0, as np.maximum),
+    the derivatives' excitation 1 - var / var0 clipped to [0, 1], and each row's information in bits
+    0.5 (log det Pi_row - log det Cov_row) / ln 2 (ln2 = math.log(2.0); inf where the block is not positive
+    definite, then at least 0), the row blocks gathered into ``blocks`` (k, 5, 5; padding kept).
+    Returns (th, sd, excited, bits)."""
+    n_lat, n_pit = th_lat.size, th_pit.size
+    th = np.empty(n_lat + n_pit)
+    th[:n_lat] = th_lat
+    th[n_lat:] = th_pit
+    flat_lat = cov_lat.ravel()
+    flat_pit = cov_pit.ravel()
+    n0 = flat_lat.size
+    var = np.empty(var_idx.size)
+    sd = np.empty(var_idx.size)
+    for k in range(var_idx.size):
+        i = var_idx[k]
+        a = flat_lat[i] if i < n0 else flat_pit[i - n0]
+        v = a if (a >= 0.0 or a != a) else 0.0  # np.maximum(a, 0.0)
+        var[k] = v
+        sd[k] = math.sqrt(v)
+    excited = np.empty(deriv_idx.size)
+    for k in range(deriv_idx.size):
+        e = 1.0 - var[deriv_idx[k]] / deriv_var0[k]
+        e = e if (e >= 0.0 or e != e) else 0.0
+        excited[k] = e if (e <= 1.0 or e != e) else 1.0  # np.minimum(np.maximum(e, 0), 1)
+    flat_blocks = blocks.reshape(-1)
+    for k in range(block_src.size):
+        i = block_src[k]
+        flat_blocks[block_dest[k]] = flat_lat[i] if i < n0 else flat_pit[i - n0]
+    bits = np.empty(blocks.shape[0])
+    for k in range(blocks.shape[0]):
+        sign, logdet = np.linalg.slogdet(blocks[k])
+        b = 0.5 * (row_logvar0[k] - logdet) / ln2 if sign > 0 else math.inf
+        bits[k] = b if (b >= 0.0 or b != b) else 0.0
+    return th, sd, excited, bits
+
+
 #: LAPACK's real dgeev as numba binds it (numba.np.linalg, scipy's LAPACK): numba's own np.linalg.eigvals of a real
 #: matrix refuses complex eigenvalues, and its complex path (zgeev) costs 3x
 _DGEEV = _LAPACK().numba_ez_rgeev(types.float64)
@@ -284,6 +326,7 @@ forget = interruptible(_forget)
 monitor = interruptible(_monitor)
 loop_radii = interruptible(_loop_radii)
 check_radii = interruptible(_check_radii)
+gather = interruptible(_gather)
 
 
 def warm_up() -> None:
@@ -297,5 +340,8 @@ def warm_up() -> None:
         _forget(x, P, nx, 0.99, np.eye(n - nx), np.zeros(n - nx))
     _monitor(np.zeros(5), np.array([0, 0, 0, 1, 1]), np.zeros(5), np.zeros(5), np.zeros(5), np.zeros(5),
              np.zeros(2), 0.0, np.ones(11), 1.0)
+    one = np.array([0])
+    _gather(np.zeros(17), np.zeros(8), np.eye(23), np.eye(12), one, one, np.ones(1), one, one,
+            np.tile(np.eye(5), (5, 1, 1)), np.zeros(5), math.log(2.0))
     a, b, f = np.eye(8), np.zeros((8, 3)), np.zeros((3, 8))
     _loop_radii(a, b, a, b, f, np.zeros((3, 3)), np.array([0, 3, 4]), 0.01)

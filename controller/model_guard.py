@@ -168,10 +168,16 @@ class IdentifiedModel:
                                      *self._check_data[True], _TRACKED)
         self._accepted_packed = (None, None)  # (set, design_kernel.pack(set)) of the last accepted set
         self.checked_set = prior  # the last set that passed the closed-loop check
+        self._checked_values = {name: getattr(prior, name) for name in DERIVATIVES}
+        # each derivative's place in design_kernel.pack's vector, and _near_checked's bound (frac * scale)
+        self._pos = {name: design_kernel.COEFFICIENTS.index(name) for name in DERIVATIVES}
+        self._near_bound = {name: cfg.skip_check_fraction * self._scale[name] for name in DERIVATIVES}
         self.n_accepted = self.n_rejected = self.n_projected = 0
         self.projected: dict[str, tuple[str, ...]] = {}
         self.held: dict[str, tuple[str, ...]] = {}
         self.last_rejection = ""
+        self._projected_names = self._held_names = ()
+        self._used = (None, {})
         self.steps = 0
         self.timings_ms = {"identify": 0.0, "guard": 0.0, "identify_cpu": 0.0, "guard_cpu": 0.0}
 
@@ -181,8 +187,15 @@ class IdentifiedModel:
         after the sign rule (None and the rejection if a signed derivative is confidently on the
         wrong side of zero). A derivative the data have not excited (``excited`` below
         ``min_excited``; None: every one offered) keeps its value in ``base``: it is held, not offered."""
-        names = CHANNEL_DERIVATIVES[channel]
         start = base or self.accepted_set
+        fed, decision = self._rules(values, sd, channel, start, excited)
+        return (None if fed is None else self._with(start, fed)), decision
+
+    def _rules(self, values: dict, sd: dict, channel: str, start: DerivativeSet,
+               excited: dict | None) -> tuple[dict | None, GuardDecision]:
+        """candidate()'s plausibility and sign rules: (``channel``'s derivative values to feed, the decision),
+        or (None, the rejection)."""
+        names = CHANNEL_DERIVATIVES[channel]
         held = tuple(n for n in names if excited is not None and excited[n] < self.cfg.min_excited)
         fed = {name: (getattr(start, name) if name in held else values[name]) for name in names}
         projected = []
@@ -205,25 +218,43 @@ class IdentifiedModel:
                                                       f"intact {getattr(self.prior, name):.4g}")
                 fed[name] = 0.0
                 projected.append(name)
-        cand = dataclasses.replace(start, provenance=self._provenance, **fed)
-        return cand, GuardDecision(True, "accepted", tuple(projected), held)
+        return fed, GuardDecision(True, "accepted", tuple(projected), held)
+
+    def _with(self, start: DerivativeSet, fed: dict) -> DerivativeSet:
+        """dataclasses.replace(start, provenance=..., **fed) without its per-call cost (every field through
+        __init__ and DerivativeSet.__post_init__, which only re-tuples the speed terms ``start`` already holds
+        normalized): a copy of ``start``'s fields with ``fed`` over them (tested equal to replace)."""
+        out = object.__new__(DerivativeSet)
+        out.__dict__.update(start.__dict__)
+        out.__dict__.update(fed)
+        out.__dict__["provenance"] = self._provenance
+        return out
+
+    def _packed(self, d: DerivativeSet) -> np.ndarray:
+        """design_kernel.pack of the last accepted set (cached while it stays the same object)."""
+        if self._accepted_packed[0] is not d:
+            self._accepted_packed = (d, design_kernel.pack(d))
+        return self._accepted_packed[1]
 
     def closed_loop_check(self, cand: DerivativeSet, state, roll_stick: bool) -> str:
         """"" if the candidate's law is stable around itself and the last accepted model, else why. The design
         models by the law's own compiled kernel (controller.design_kernel), the closed loop as
         controller.analysis.closed_loop_matrix (tested equal)."""
+        return self._check_packed(design_kernel.pack(cand), state, roll_stick)
+
+    def _check_packed(self, cand_packed: np.ndarray, state, roll_stick: bool) -> str:
+        """closed_loop_check on the candidate's design_kernel.pack vector."""
         s = self.ctl_settings
         x, th, ph = state.fast_state, state.theta_stab_rad, state.phi_stab_rad
-        if self._accepted_packed[0] is not self.accepted_set:
-            self._accepted_packed = (self.accepted_set, design_kernel.pack(self.accepted_set))
+        old = self._packed(self.accepted_set)
         if self._check_data is not None:  # one compiled call (ident_kernel.check_radii): the same kernels, no Python
             p, q, r, alpha, beta = x
-            radii = ident_kernel.check_radii(design_kernel.pack(cand), self._accepted_packed[1], p, q, r, alpha, beta,
-                                             th, ph, self._tau_s, s.dt_s, *self._check_data[bool(roll_stick)], _TRACKED)
+            radii = ident_kernel.check_radii(cand_packed, old, p, q, r, alpha, beta, th, ph, self._tau_s, s.dt_s,
+                                             *self._check_data[bool(roll_stick)], _TRACKED)
         else:  # the DARE terminal weight (controller.terminal) is built in Python: the step by step path
-            lin, model = design_kernel.design_model_at(design_kernel.pack(cand), x, th, ph, self._tau_s, s.dt_s)
+            lin, model = design_kernel.design_model_at(cand_packed, x, th, ph, self._tau_s, s.dt_s)
             f, fz = first_move_gains(self.lq, model, lin, roll_stick)
-            _, old_model = design_kernel.design_model_at(self._accepted_packed[1], x, th, ph, self._tau_s, s.dt_s)
+            _, old_model = design_kernel.design_model_at(old, x, th, ph, self._tau_s, s.dt_s)
             radii = ident_kernel.loop_radii(model.ad, model.bd, old_model.ad, old_model.bd, f, fz, _TRACKED, s.dt_s)
         for label, radius in zip(("own model", "last accepted model"), radii):
             if radius > self._radius_bound:
@@ -246,23 +277,31 @@ class IdentifiedModel:
         for group in checks:
             if done.issuperset(group):
                 continue
-            cand, projected, held = None, [], []
+            # the channels' values on the last accepted set (the channels' derivatives are disjoint: chaining
+            # candidate(base=...) over the group gives the same set), as the kernel's packed vector too
+            fed, projected, held = {}, [], []
             for ch in group:
-                cand_ch, decision = self.candidate(values, sd, ch, base=cand, excited=excited)
-                if cand_ch is None:
+                fed_ch, decision = self._rules(values, sd, ch, self.accepted_set, excited)
+                if fed_ch is None:
                     break
-                cand = cand_ch
+                fed.update(fed_ch)
                 projected += decision.projected
                 held += decision.held
-            if cand_ch is not None:
+            if fed_ch is not None:
                 decision = GuardDecision(True, "accepted", tuple(projected), tuple(held))
-                why = "" if self._near_checked(cand, group) else self.closed_loop_check(cand, state, roll_stick)
+                packed = self._packed(self.accepted_set).copy()
+                for name, value in fed.items():
+                    packed[self._pos[name]] = value
+                near = self._near_checked(fed)
+                why = "" if near else self._check_packed(packed, state, roll_stick)
                 if why:
                     decision = GuardDecision(False, f"{'+'.join(group)}: {why}")
-                else:
-                    self.checked_set = cand
             if decision.accepted:
+                cand = self._with(self.accepted_set, fed)
+                self.checked_set = cand  # (near: within the bound of the last)
+                self._checked_values.update(fed)
                 self.accepted_set = cand
+                self._accepted_packed = (cand, packed)
                 for ch in group:
                     # a held derivative keeps its last accepted value, and so its projection status
                     self.projected[ch] = tuple(n for n in CHANNEL_DERIVATIVES[ch] if n in decision.projected
@@ -276,9 +315,9 @@ class IdentifiedModel:
                 self.last_rejection = decision.reason
                 done.update(group)
         self.n_projected = sum(len(v) for v in self.projected.values())
-        return GuardDecision(not reasons, "; ".join(reasons) or "accepted",
-                             tuple(n for v in self.projected.values() for n in v),
-                             tuple(n for v in self.held.values() for n in v))
+        self._projected_names = tuple(n for v in self.projected.values() for n in v)
+        self._held_names = tuple(n for v in self.held.values() for n in v)
+        return GuardDecision(not reasons, "; ".join(reasons) or "accepted", self._projected_names, self._held_names)
 
     def _significant(self, channel: str, est) -> bool:
         """A control power of ``channel`` moved from the law's value by more than ``significant_sd``
@@ -292,12 +331,13 @@ class IdentifiedModel:
                     return True
         return False
 
-    def _near_checked(self, cand: DerivativeSet, group) -> bool:
-        frac = self.cfg.skip_check_fraction
-        for ch in group:
-            for name in CHANNEL_DERIVATIVES[ch]:
-                if abs(getattr(cand, name) - getattr(self.checked_set, name)) > frac * self._scale[name]:
-                    return False
+    def _near_checked(self, fed: dict) -> bool:
+        """Every derivative fed (the offered channels') within ``skip_check_fraction`` of its intact |value|
+        (floor prior_sd_floor) of the last set that passed the check."""
+        checked, bound = self._checked_values, self._near_bound
+        for name, value in fed.items():
+            if abs(value - checked[name]) > bound[name]:
+                return False
         return True
 
     def update(self, state, roll_stick: bool) -> tuple[DerivativeSet, IdentificationSnapshot]:
@@ -323,9 +363,9 @@ class IdentifiedModel:
         # wall (what timing.csv records) and this thread's CPU time (what vvroll bench also reports)
         self.timings_ms = {"identify": 1e3 * (t1 - t0), "guard": 1e3 * (t2 - t1),
                            "identify_cpu": 1e3 * (c1 - c0), "guard_cpu": 1e3 * (c2 - c1)}
-        used = {name: getattr(self.accepted_set, name) for name in DERIVATIVES}
-        snap = IdentificationSnapshot(est.values, est.sd, used, decision, self.n_accepted, self.n_rejected,
-                                      self.n_projected, est.resets,
-                                      tuple(n for v in self.projected.values() for n in v), est.excited, est.info_bits,
-                                      tuple(n for v in self.held.values() for n in v))
+        if self._used[0] is not self.accepted_set:  # the law's values, read again only when the set changes
+            self._used = (self.accepted_set, {name: getattr(self.accepted_set, name) for name in DERIVATIVES})
+        snap = IdentificationSnapshot(est.values, est.sd, self._used[1], decision, self.n_accepted, self.n_rejected,
+                                      self.n_projected, est.resets, self._projected_names, est.excited, est.info_bits,
+                                      self._held_names)
         return self.accepted_set, snap

@@ -346,3 +346,46 @@ def test_study_flies_its_matrix_and_tabulates_it(tmp_path, capsys):
         assert exc.value.code == 2
         assert len(capsys.readouterr().err.strip().splitlines()) == 1
     assert tables.main([str(tmp_path / "none")]) == 2
+
+
+def test_estimate_compiled_gather_is_the_numpy_form_bit_for_bit(derivatives):
+    """estimate() (ident_kernel.gather, one compiled call) gives the very bits of estimate_reference (numpy) for
+    values, sd, excitation and information, including a negative variance (sd 0, excitation 1) and a block
+    that is not positive definite (information inf)."""
+    import struct
+    est = FilterErrorIdentifier(derivatives, DT_S, IdentificationSettings())
+    rng = np.random.default_rng(11)
+    for flt in est.filters.values():
+        flt.start(rng.normal(0.0, 0.01, len(flt.meas_sd)))
+        a = rng.normal(size=(flt.n, flt.n))
+        flt.cov = np.ascontiguousarray(0.5 * flt.cov + 1e-3 * (a @ a.T) / flt.n * np.outer(np.sqrt(np.diag(flt.cov)),
+                                                                                           np.sqrt(np.diag(flt.cov))))
+        flt.x = flt.x + 0.1 * rng.normal(size=flt.n) * np.abs(flt.x)
+    pit = est.filters["pitch"]
+    pit.cov[pit.n_x, pit.n_x] = -1e-9  # c_m_q's variance below 0 (rounding): its Q row block is not PD
+    bits = lambda d: [struct.pack("<d", v) for v in d.values()]  # noqa: E731
+    for _ in range(2):  # the blocks buffer reused: a second call the same
+        est._estimate = None
+        got, want = est.estimate(), est.estimate_reference()
+        for field in ("values", "sd", "excited", "info_bits"):
+            assert list(getattr(got, field)) == list(getattr(want, field))
+            assert bits(getattr(got, field)) == bits(getattr(want, field)), field
+    assert got.sd["c_m_q"] == 0.0 and got.excited["c_m_q"] == 1.0 and got.info_bits["Q"] == math.inf
+
+
+def test_guard_set_copy_is_dataclasses_replace(derivatives):
+    """The guard's fast copy of a derivative set with a channel's values over it equals dataclasses.replace."""
+    import dataclasses
+
+    from controller.lq import HorizonLQ
+    from controller.model_guard import IdentifiedModel
+    from controller.settings import ControllerSettings
+    s = ControllerSettings(failure_knowledge="identified")
+    guard = IdentifiedModel(derivatives, HorizonLQ(s), s)
+    fed = {"c_n_dr": 0.3 * derivatives.c_n_dr, "c_l_p": 1.1 * derivatives.c_l_p, "c_m_q": 0.0}
+    got = guard._with(derivatives, fed)
+    want = dataclasses.replace(derivatives, provenance=guard._provenance, **fed)
+    assert type(got) is type(want) and got == want and vars(got) == vars(want)
+    assert derivatives.c_n_dr != got.c_n_dr  # the start is not changed
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        got.c_n_dr = 1.0
