@@ -20,9 +20,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from controller.design_model import N_XI, DiscreteModel
+from controller import design_kernel, modes_kernel, numpy_lapack
+from controller.design_model import N_XI, DiscreteModel, discretize
 from controller.handling import NO_DUTCH_ROLL, DutchRoll, dutch_roll, participation
-from controller.linearization import Linearization
+from controller.linearization import Linearization, linearize
 from controller.lq import TRACKED_ROWS, HorizonLQ
 
 MARGINAL = 1e-9  # |lambda| - 1 below which a pole counts as on the unit circle
@@ -136,3 +137,48 @@ def integrator_share(shares: np.ndarray | None, n_poles: int) -> np.ndarray:
     called an integrator's."""
     return np.zeros(n_poles) if shares is None else shares[-N_Z:].sum(axis=0)
 
+
+
+_TRACKED = np.array(TRACKED_ROWS, dtype=np.int64)
+_packed: dict[int, tuple[object, np.ndarray]] = {}  # id(derivative set) -> (the set, design_kernel.pack(set))
+
+
+def _pack(derivatives) -> np.ndarray:
+    """design_kernel.pack of a derivative set, kept per set object (a run asks for a few, once per damage)."""
+    hit = _packed.get(id(derivatives))
+    if hit is not None and hit[0] is derivatives:
+        return hit[1]
+    if len(_packed) > 64:
+        _packed.clear()
+    packed = design_kernel.pack(derivatives)
+    _packed[id(derivatives)] = (derivatives, packed)
+    return packed
+
+
+def modes_row(f: np.ndarray, fz: np.ndarray, plant_derivatives, x_fast, theta_rad: float, phi_rad: float,
+              tau_s, dt_s: float, compiled: bool = True) -> tuple[tuple, DiscreteModel]:
+    """(the modes row's closed-loop values, the plant model): the loop of gains (F 3x8, F_z 3x3) around the
+    plant's reduced model (derivative set ``plant_derivatives``) linearized at X1 = x_fast (P, Q, R rad/s,
+    alpha, beta rad), theta, phi (rad) and discretized with actuator time constants tau_s (s) at dt_s (s).
+    The values, in harness.schema.MODES order after t_s: spectral radius, max Re s, unstable modes, min
+    damping, its frequency, max Re s of the aircraft's, the non-integrators' and the integrators' poles,
+    then the Dutch roll's (controller.handling.DutchRoll.row). compiled: one call of
+    controller.modes_kernel.plant_row (the same bits as the numpy reference on this machine's BLAS,
+    tests/test_modes_kernel.py); False, or a model the kernel refuses (not finite, dgeev not converged):
+    linearize, discretize and closed_loop_modes, the reference."""
+    if compiled and numpy_lapack.AVAILABLE:
+        p, q, r, alpha, beta = x_fast
+        tau = np.asarray(tau_s, dtype=float)
+        status, row, ad, bd, cd = modes_kernel.plant_row_checked(
+            np.ascontiguousarray(f, dtype=float), np.ascontiguousarray(fz, dtype=float), _pack(plant_derivatives),
+            float(p), float(q), float(r), float(alpha), float(beta), float(theta_rad), float(phi_rad), tau,
+            float(dt_s), _TRACKED)
+        if status == 0:
+            values = row.tolist()
+            values[2] = int(values[2])
+            return tuple(values), DiscreteModel(ad=ad, bd=bd, cd=cd, dt_s=dt_s)
+    plant = discretize(linearize(plant_derivatives, np.array(x_fast), theta_rad, phi_rad), tau_s, dt_s)
+    modes = closed_loop_modes(f, fz, plant)
+    return (modes.spectral_radius, modes.max_real_s_1_s, modes.unstable_modes, modes.min_damping,
+            modes.least_damped_freq_rad_s, modes.max_real_aircraft_s_1_s, modes.max_real_non_integrator_s_1_s,
+            modes.max_real_integrator_s_1_s, *modes.dutch_roll.row()), plant

@@ -45,8 +45,8 @@ from aircraft.condition import PlantState, SurfaceCommand
 from aircraft import reduced_model
 from aircraft.damage import INTACT, Damage
 from aircraft.derivatives import DerivativeSet
-from controller import design_kernel, law_kernel
-from controller.design_model import DiscreteModel, affine_input_map, discretize
+from controller import design_kernel, law_kernel, modes_kernel
+from controller.design_model import N_XI, DiscreteModel, affine_input_map, discretize
 from controller.limiter import NO_RELAXATION, CommandLimiter, LimiterResult
 from controller.ident_settings import IdentificationSettings
 from controller.model_guard import IdentificationSnapshot, IdentifiedModel
@@ -131,6 +131,14 @@ class RecedingHorizonController:
         design_kernel.warm_up()
         if self._compiled:
             law_kernel.warm_up()
+        # frozen_time_gains in one compiled call but with the DARE terminal cost (built in Python): the kernel's
+        # law data per roll_stick (HorizonLQ.first_move_gains's stage weights, no terminal cost, zero reference)
+        self._gains_data = None
+        self._gains_packed: tuple = (None, None)  # (set, design_kernel.pack(set)) of the set last designed on
+        if settings.terminal_cost == "none":
+            zeros = np.zeros((n, 3))
+            self._gains_data = {rs: (self.lq.stage_w[rs], *self.lq._no_terminal, zeros) for rs in (True, False)}
+            modes_kernel.warm_up()
         self._start(None, PilotCommand(0.0, 0.0, 0.0))
 
     def reset(self, trim: PlantState, pilot: PilotCommand) -> None:
@@ -321,14 +329,25 @@ class RecedingHorizonController:
         state (pointwise) or the trim state (frozen variants: the gains do not depend on c). The design
         model here is the Python reference (controller.linearization, controller.design_model)."""
         s = self.settings
-        if self._pointwise:
-            lin = linearize(self.derivatives, np.array(measured.fast_state), measured.theta_stab_rad,
-                            measured.phi_stab_rad)
-        else:
-            if self.trim is None:
-                self._at_trim()  # raises, saying why
-            lin = linearize(self.derivatives, np.array(self.trim.fast_state), self.trim.theta_stab_rad,
-                            self.trim.phi_stab_rad)
+        if not self._pointwise and self.trim is None:
+            self._at_trim()  # raises, saying why
+        at = measured if self._pointwise else self.trim
+        roll_stick = pilot.p_rad_s != 0.0
+        if self._gains_data is not None:  # one compiled call, the same bits (controller.modes_kernel.law_gains)
+            if self.derivatives is not self._gains_packed[0]:
+                self._gains_packed = (self.derivatives, design_kernel.pack(self.derivatives))
+            p, q, r, alpha, beta = at.fast_state
+            k0 = modes_kernel.law_gains_checked(self._gains_packed[1], float(p), float(q), float(r), float(alpha),
+                                                float(beta), float(at.theta_stab_rad), float(at.phi_stab_rad),
+                                                self.lq.tau, s.dt_s, *self._gains_data[bool(roll_stick)])
+            return FrozenTimeGains(k0[:, :N_XI], k0[:, N_XI:])
+        return self._frozen_time_gains_reference(at, roll_stick)
+
+    def _frozen_time_gains_reference(self, at: PlantState, roll_stick: bool) -> FrozenTimeGains:
+        """frozen_time_gains in Python: linearize, discretize, HorizonLQ.first_move_gains (the DARE terminal cost
+        flies it; tests/test_modes_kernel.py compares the compiled path with it)."""
+        s = self.settings
+        lin = linearize(self.derivatives, np.array(at.fast_state), at.theta_stab_rad, at.phi_stab_rad)
         model = discretize(lin, s.actuator_tau_s, s.dt_s)
-        f, fz = self.lq.first_move_gains(model, lin, pilot.p_rad_s != 0.0)
+        f, fz = self.lq.first_move_gains(model, lin, roll_stick)
         return FrozenTimeGains(f, fz)

@@ -38,10 +38,8 @@ from aircraft.jsbsim_plant import JSBSimPlant
 from aircraft.sensors import SensorModel
 from aircraft.trim import cached_trim, derivative_trim
 from aircraft.truth_plant import TruthModelPlant
-from controller.analysis import closed_loop_modes
+from controller.analysis import modes_row
 from controller.margins import COLUMNS as MARGIN_COLUMNS, disk_margins
-from controller.design_model import discretize
-from controller.linearization import linearize
 from controller.law import RecedingHorizonController
 from controller.limiter import LimiterError
 from controller.prefilters import HandlingQualitiesModels
@@ -91,14 +89,10 @@ def _modes_row(law, law_name: str, settings: ControllerSettings, plant_derivativ
     gains = laws.checked_gains(law, law_name, state, pilot)
     if gains is None:
         return None
-    x = np.array(state.fast_state)
-    plant_lin = linearize(plant_derivatives, x, state.theta_stab_rad, state.phi_stab_rad)
-    plant_model = discretize(plant_lin, settings.actuator_tau_s, settings.dt_s)
-    modes = closed_loop_modes(gains.f, gains.f_z, plant_model)
+    values, plant_model = modes_row(gains.f, gains.f_z, plant_derivatives, state.fast_state, state.theta_stab_rad,
+                                    state.phi_stab_rad, settings.actuator_tau_s, settings.dt_s)
     margin_row = disk_margins(gains.f, gains.f_z, plant_model).row() if margins else NO_MARGINS
-    return (state.t_s, modes.spectral_radius, modes.max_real_s_1_s, modes.unstable_modes, modes.min_damping,
-            modes.least_damped_freq_rad_s, modes.max_real_aircraft_s_1_s, modes.max_real_non_integrator_s_1_s,
-            modes.max_real_integrator_s_1_s, *modes.dutch_roll.row(), *margin_row)
+    return (state.t_s, *values, *margin_row)
 
 
 def _fmt(v) -> str:

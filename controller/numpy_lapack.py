@@ -1,0 +1,144 @@
+"""numpy's own LAPACK routines (dgeev, dgesv, zgesv) and glibc's clog, callable from numba-compiled code,
+and numpy.linalg.eig / inv of a small matrix through them (eig, inverse_real, inverse_complex).
+
+Why numpy's and not the LAPACK numba binds (scipy's, controller.ident_kernel): the frozen-time modes rows
+were computed by ``numpy.linalg.eig`` / ``inv`` and ``numpy.log``; the compiled row
+(controller.modes_kernel) must give the same bits, and scipy's wheel ships another OpenBLAS build
+(0.3.30 against numpy's 0.3.31 here), whose Householder and rotation kernels need not round alike.
+So the routines are looked up, by their symbol names, in the OpenBLAS that ``numpy.linalg`` itself is
+linked to (dlsym on numpy's ``_umath_linalg`` extension searches its dependencies), and registered with
+LLVM under those names (llvmlite ``add_symbol``), so numba's cached kernels link to them by name.
+numpy's complex ``log`` is the C library's ``clog`` (glibc's here: bit-equal on 600,000 values,
+/work/notes/record9/exp_ops2.py), declared to LLVM as ``{double, double} clog(double, double)`` (the
+x86-64 System V form of ``double complex clog(double complex)``).
+
+AVAILABLE is False when numpy's LAPACK is not found under a known name (another numpy build): the
+callers then use their numpy references (the same numbers, slower).
+"""
+
+from __future__ import annotations
+
+import ctypes
+import ctypes.util
+import platform
+import sys
+
+import llvmlite.binding as ll
+import numpy as np
+from llvmlite import ir
+from numba import njit
+from numba.core import cgutils, types
+from numba.extending import intrinsic
+
+# (symbol name pattern, integer width): numpy's own wheels (scipy-openblas, ILP64), then plain builds
+_PATTERNS = (("scipy_{}_64_", np.int64), ("{}_64_", np.int64), ("scipy_{}_", np.int32), ("{}_", np.int32))
+_ROUTINES = ("dgeev", "dgesv", "zgesv")
+
+
+def _find():
+    try:
+        from numpy.linalg import _umath_linalg
+        lib = ctypes.CDLL(_umath_linalg.__file__)
+    except (ImportError, OSError):
+        return None, None
+    for pattern, width in _PATTERNS:
+        try:
+            found = {r: ctypes.cast(getattr(lib, pattern.format(r)), ctypes.c_void_p).value for r in _ROUTINES}
+        except AttributeError:
+            continue
+        return {pattern.format(r): a for r, a in found.items()}, width
+    return None, None
+
+
+_SYMBOLS, INT = _find()
+AVAILABLE = _SYMBOLS is not None and platform.machine() in ("x86_64", "AMD64") and sys.platform.startswith("linux")
+if AVAILABLE:
+    for _name, _address in _SYMBOLS.items():
+        ll.add_symbol(_name, _address)
+    _names = {r: next(n for n in _SYMBOLS if r in n) for r in _ROUTINES}
+    libm = ctypes.util.find_library("m")
+    if libm:
+        ll.load_library_permanently(libm)
+else:  # never called (the callers check AVAILABLE); names that resolve nowhere keep the module importable
+    INT = np.int64
+    _names = {r: f"vvroll_missing_{r}" for r in _ROUTINES}
+
+_P = types.voidptr
+_L = types.int64  # the hidden lengths of the Fortran character arguments (gfortran: size_t)
+#: dgeev(jobvl, jobvr, n, a, lda, wr, wi, vl, ldvl, vr, ldvr, work, lwork, info, len(jobvl), len(jobvr))
+dgeev = types.ExternalFunction(_names["dgeev"], types.void(*([_P] * 14), _L, _L))
+#: dgesv(n, nrhs, a, lda, ipiv, b, ldb, info), and zgesv alike (complex a, b)
+dgesv = types.ExternalFunction(_names["dgesv"], types.void(*([_P] * 8)))
+zgesv = types.ExternalFunction(_names["zgesv"], types.void(*([_P] * 8)))
+
+
+@intrinsic
+def clog(typingctx, re, im):
+    """(Re, Im) of the C library's clog(re + i im), inside numba-compiled code (as numpy.log of a complex)."""
+    sig = types.UniTuple(types.float64, 2)(types.float64, types.float64)
+
+    def codegen(context, builder, signature, args):
+        f64 = ir.DoubleType()
+        fn = cgutils.get_or_insert_function(builder.module, ir.FunctionType(ir.LiteralStructType([f64, f64]),
+                                                                            [f64, f64]), "clog")
+        res = builder.call(fn, args)
+        return context.make_tuple(builder, signature.return_type,
+                                  [builder.extract_value(res, 0), builder.extract_value(res, 1)])
+    return sig, codegen
+
+
+@njit(cache=True)
+def eig(m):
+    """numpy.linalg.eig of a real square matrix by numpy's dgeev: (info, all real, wr, wi, V real (n, n)
+    right eigenvectors as dgeev packs them: a complex pair's real and imaginary parts in two columns)."""
+    n = m.shape[0]
+    a = np.asfortranarray(m.copy())
+    wr = np.empty(n)
+    wi = np.empty(n)
+    vl = np.empty(1)
+    vr = np.empty((n, n), dtype=np.float64).T  # Fortran order
+    jobs = np.array([ord("N"), ord("V")], dtype=np.uint8)
+    ints = np.array([n, n, 1, n, -1, 0], dtype=INT)  # n, lda, ldvl, ldvr, lwork, info
+    query = np.empty(1)
+    dgeev(jobs[0:].ctypes, jobs[1:].ctypes, ints[0:].ctypes, a.ctypes, ints[1:].ctypes, wr.ctypes, wi.ctypes,
+          vl.ctypes, ints[2:].ctypes, vr.ctypes, ints[3:].ctypes, query.ctypes, ints[4:].ctypes, ints[5:].ctypes, 1, 1)
+    lwork = int(query[0])
+    work = np.empty(max(lwork, 1))
+    ints[4] = lwork
+    dgeev(jobs[0:].ctypes, jobs[1:].ctypes, ints[0:].ctypes, a.ctypes, ints[1:].ctypes, wr.ctypes, wi.ctypes,
+          vl.ctypes, ints[2:].ctypes, vr.ctypes, ints[3:].ctypes, work.ctypes, ints[4:].ctypes, ints[5:].ctypes, 1, 1)
+    info = int(ints[5])
+    real = True
+    for i in range(n):
+        if wi[i] != 0.0:
+            real = False
+    a[0, 0] = vl[0] + work[0] + query[0] + jobs[0]  # keep the buffers alive past the calls (.ctypes does not)
+    return info, real, wr, wi, np.ascontiguousarray(vr)
+
+
+@njit(cache=True)
+def inverse_real(v):
+    """numpy.linalg.inv by numpy's dgesv (A X = I): (info, inverse)."""
+    n = v.shape[0]
+    a = np.asfortranarray(v.copy())
+    x = np.asfortranarray(np.eye(n))
+    ipiv = np.empty(n, dtype=INT)
+    ints = np.array([n, n, n, n, 0], dtype=INT)  # n, nrhs, lda, ldb, info
+    dgesv(ints[0:].ctypes, ints[1:].ctypes, a.ctypes, ints[2:].ctypes, ipiv.ctypes, x.ctypes, ints[3:].ctypes,
+          ints[4:].ctypes)
+    a[0, 0] = ipiv[0]
+    return int(ints[4]), np.ascontiguousarray(x)
+
+
+@njit(cache=True)
+def inverse_complex(v):
+    """numpy.linalg.inv of a complex matrix by numpy's zgesv: (info, inverse)."""
+    n = v.shape[0]
+    a = np.asfortranarray(v.copy())
+    x = np.asfortranarray(np.eye(n).astype(np.complex128))
+    ipiv = np.empty(n, dtype=INT)
+    ints = np.array([n, n, n, n, 0], dtype=INT)
+    zgesv(ints[0:].ctypes, ints[1:].ctypes, a.ctypes, ints[2:].ctypes, ipiv.ctypes, x.ctypes, ints[3:].ctypes,
+          ints[4:].ctypes)
+    a[0, 0] = ipiv[0]
+    return int(ints[4]), np.ascontiguousarray(x)
