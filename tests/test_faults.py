@@ -30,10 +30,36 @@ def _short(builtin="alpha-pulse", duration_s=0.3, **kw):
     return dataclasses.replace(scen.resolve(builtin), duration_s=duration_s, plants=("truth",), **kw)
 
 
+def _default_signals():
+    """The child starts as from a terminal: a suite run under nohup (SIGHUP ignored, inherited) must not
+    make vvroll keep SIGHUP ignored in the signal tests (it does, rightly, under nohup itself)."""
+    for sig in interrupt.HANDLED:
+        signal.signal(sig, signal.SIG_DFL)
+
+
 def _cli(*argv, **kw):
     env = {**os.environ, "PYTHONPATH": str(REPO), "OPENBLAS_NUM_THREADS": "1"}
+    kw.setdefault("preexec_fn", _default_signals)
     return subprocess.Popen([sys.executable, "-m", "harness.cli", *argv], env=env, stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True, **kw)
+
+
+def test_vvroll_under_nohup_keeps_sighup_ignored(tmp_path):
+    """`nohup vvroll ...`: SIGHUP stays ignored (the run goes on when the terminal closes); SIGTERM still
+    ends it as interrupted."""
+    def nohup():
+        _default_signals()
+        signal.signal(signal.SIGHUP, signal.SIG_IGN)
+
+    proc = _cli("fly", "alpha-pulse", "--plant", "truth", "--duration", "30", "--out", str(tmp_path),
+                preexec_fn=nohup)
+    history = tmp_path / "truth" / "history.csv"
+    _wait_rows(history, 100, proc)
+    proc.send_signal(signal.SIGHUP)
+    _wait_rows(history, 300, proc)  # two more simulated seconds: SIGHUP did not end it
+    proc.send_signal(signal.SIGTERM)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130 and "interrupted (SIGTERM)" in err, err
 
 
 def _wait_rows(history: Path, rows: int, proc, timeout_s=60.0) -> None:
