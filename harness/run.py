@@ -245,7 +245,7 @@ def _loop(flight: _Flight, writer, progress):
     applied = set()
     damage_state = INTACT
     k, write_error = 0, None
-    degrees = math.degrees
+    deg = 180.0 / math.pi  # x * deg is math.degrees(x) bit for bit (CPython multiplies by this constant)
     tau0, tau1, tau2 = (float(v) for v in tau)
     settings, law_name, frozen_time = flight.settings, flight.law_name, flight.frozen_time
     rh_lq = type(ctl) is RecedingHorizonController  # the paper's law: steps unchecked, rows of own numbers
@@ -275,7 +275,7 @@ def _loop(flight: _Flight, writer, progress):
             step_ms = 1e3 * (time.perf_counter() - t0)
             if not rh_lq:
                 step = laws.checked_step(step, law_name, t)
-            # plain floats (math.degrees is numpy's degrees, bit for bit; a few us a step less than numpy)
+            # plain floats (x * deg is math.degrees(x) and numpy's degrees, bit for bit; cheaper than either)
             c0, c1, c2 = step.command.as_tuple()
             s0, s1, s2 = state.surfaces_rad
             m0, m1, m2 = measured.surfaces_rad
@@ -287,23 +287,23 @@ def _loop(flight: _Flight, writer, progress):
             rel = step.reference_relaxed if step.reference_relaxed is not None else nan3
             lim = step.limiter if step.limiter is not None else laws.NO_LIMITER
             (history.append_own if rh_lq else history.append)((
-                t, degrees(state.phi_stab_rad), degrees(state.theta_stab_rad), state.p_stab_rad_s,
-                state.q_stab_rad_s, state.r_stab_rad_s, degrees(state.alpha_stab_rad),
-                degrees(state.alpha_body_rad), degrees(state.beta_rad),
-                degrees(s0), degrees(s1), degrees(s2), degrees(c0), degrees(c1), degrees(c2),
+                t, state.phi_stab_rad * deg, state.theta_stab_rad * deg, state.p_stab_rad_s,
+                state.q_stab_rad_s, state.r_stab_rad_s, state.alpha_stab_rad * deg,
+                state.alpha_body_rad * deg, state.beta_rad * deg,
+                s0 * deg, s1 * deg, s2 * deg, c0 * deg, c1 * deg, c2 * deg,
                 (c0 - s0) / tau0, (c1 - s1) / tau1, (c2 - s2) / tau2,
-                pilot.p_rad_s, hq[0], rel[0], degrees(pilot.alpha_stab_rad), degrees(hq[1]),
-                degrees(rel[1]), degrees(pilot.beta_rad), degrees(hq[2]), degrees(rel[2]),
+                pilot.p_rad_s, hq[0], rel[0], pilot.alpha_stab_rad * deg, hq[1] * deg,
+                rel[1] * deg, pilot.beta_rad * deg, hq[2] * deg, rel[2] * deg,
                 *lim.eps, lim.max_violation_rad_s,
                 state.mach, state.altitude_ft, state.nz_g, bool(applied),
                 step.model_failed if step.model_failed is not None else math.nan,
                 state.surfaces_saturated, *state.rate_limited,
-                degrees(state.psi_stab_rad), degrees(state.gamma_rad), state.tas_fps, state.north_ft,
+                state.psi_stab_rad * deg, state.gamma_rad * deg, state.tas_fps, state.north_ft,
                 state.east_ft, state.latitude_deg, state.longitude_deg,
                 measured.p_stab_rad_s, measured.q_stab_rad_s, measured.r_stab_rad_s,
-                degrees(measured.alpha_stab_rad), degrees(measured.beta_rad),
-                degrees(measured.theta_stab_rad), degrees(measured.phi_stab_rad),
-                degrees(m0), degrees(m1), degrees(m2)), (lim.status,))
+                measured.alpha_stab_rad * deg, measured.beta_rad * deg,
+                measured.theta_stab_rad * deg, measured.phi_stab_rad * deg,
+                m0 * deg, m1 * deg, m2 * deg), (lim.status,))
             tm = step.timings_ms
             if rh_lq:
                 timing.append_own((t, tm["linearize"], tm["lq"], tm["limiter"], tm["lp_solve"], tm["identify"],
