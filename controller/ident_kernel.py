@@ -14,12 +14,9 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit, types
-from numba.np.linalg import _LAPACK
+from numba import njit
 
 from controller.compiled import interruptible
-from controller.design_kernel import _model_at
-from controller.riccati import horizon_riccati
 
 LATERAL, PITCH = 0, 1
 
@@ -253,79 +250,9 @@ def _gather(th_lat, th_pit, cov_lat, cov_pit, var_idx, deriv_idx, deriv_var0, bl
     return th, sd, excited, bits
 
 
-#: LAPACK's real dgeev as numba binds it (numba.np.linalg, scipy's LAPACK): numba's own np.linalg.eigvals of a real
-#: matrix refuses complex eigenvalues, and its complex path (zgeev) costs 3x
-_DGEEV = _LAPACK().numba_ez_rgeev(types.float64)
-_KIND_D, _JOB_N = ord("d"), ord("N")
-
-
-@njit(cache=True)
-def _spectral_radius(a):
-    """max |lambda| of the real square matrix ``a`` (eigenvalues only, dgeev: numpy.linalg.eigvals's routine)."""
-    n = a.shape[0]
-    acpy = np.asfortranarray(a)
-    wr = np.empty(n)
-    wi = np.empty(n)
-    vl = np.empty(1)
-    vr = np.empty(1)
-    info = _DGEEV(_KIND_D, _JOB_N, _JOB_N, n, acpy.ctypes, n, wr.ctypes, wi.ctypes, vl.ctypes, 1, vr.ctypes, 1)
-    if info != 0:
-        raise ValueError("dgeev did not converge")
-    r = 0.0
-    for i in range(n):
-        r = max(r, math.hypot(wr[i], wi[i]))
-    acpy[0, 0] = vl[0] + vr[0]  # keep the buffers alive past the call (.ctypes does not)
-    return r
-
-
-@njit(cache=True)
-def _loop_radii(ad_own, bd_own, ad_old, bd_old, f, fz, tracked, dt):
-    """The guard's closed-loop check (controller.model_guard.IdentifiedModel.closed_loop_check): the spectral
-    radius of the (n + 3)-square map (xi_k, z_k) -> (xi_{k+1}, z_{k+1}) of the law (F, F_z) around each
-    plant (ad, bd), as model_guard.loop_matrix builds it (tracked: the rows the integrators see). Returns
-    (radius around the own model, radius around the last accepted one)."""
-    n = ad_own.shape[0]
-    m = tracked.size
-    f = np.ascontiguousarray(f)
-    fz = np.ascontiguousarray(fz)
-    out = np.empty(2)
-    mat = np.empty((n + m, n + m))
-    for k in range(2):
-        ad = ad_own if k == 0 else ad_old
-        bd = np.ascontiguousarray(bd_own if k == 0 else bd_old)
-        axx = ad + bd @ f
-        axz = bd @ fz
-        mat[:n, :n] = axx
-        mat[:n, n:] = axz
-        for i in range(m):
-            for j in range(n):
-                mat[n + i, j] = -dt * axx[tracked[i], j]
-            for j in range(m):
-                mat[n + i, n + j] = (1.0 if i == j else 0.0) - dt * axz[tracked[i], j]
-        out[k] = _spectral_radius(mat)
-    return out[0], out[1]
-
-
-@njit(cache=True)
-def _check_radii(cand, old, p, q, r, alpha, beta, theta, phi, tau, dt, w, p_term, x_ss, ref, tracked):
-    """The whole closed-loop check of model_guard.IdentifiedModel.closed_loop_check in one compiled call, with
-    the law's own kernels: the candidate's and the last accepted set's design models (packed sets,
-    controller.design_kernel._model_at) at X1 = (p, q, r, alpha, beta), theta, phi; the candidate's law's
-    first-move gains K_0 (controller.riccati.horizon_riccati with zero data, as HorizonLQ.first_move_gains:
-    w the stage weights, p_term, x_ss the terminal terms, ref (N, 3) zeros); then _loop_radii."""
-    a, b, c, ad, bd, cd = _model_at(cand, p, q, r, alpha, beta, theta, phi, tau, dt)
-    n_xi = ad.shape[0]
-    k0 = horizon_riccati(ad, bd, cd, a, b, c, np.zeros(n_xi), np.zeros(tracked.size), ref, w, dt, p_term, x_ss,
-                         tau)[6]
-    ad_old, bd_old = _model_at(old, p, q, r, alpha, beta, theta, phi, tau, dt)[3:5]
-    return _loop_radii(ad, bd, ad_old, bd_old, k0[:, :n_xi], k0[:, n_xi:], tracked, dt)
-
-
 step = interruptible(_step)
 forget = interruptible(_forget)
 monitor = interruptible(_monitor)
-loop_radii = interruptible(_loop_radii)
-check_radii = interruptible(_check_radii)
 gather = interruptible(_gather)
 
 
@@ -343,5 +270,3 @@ def warm_up() -> None:
     one = np.array([0])
     _gather(np.zeros(17), np.zeros(8), np.eye(23), np.eye(12), one, one, np.ones(1), one, one,
             np.tile(np.eye(5), (5, 1, 1)), np.zeros(5), math.log(2.0))
-    a, b, f = np.eye(8), np.zeros((8, 3)), np.zeros((3, 8))
-    _loop_radii(a, b, a, b, f, np.zeros((3, 3)), np.array([0, 3, 4]), 0.01)

@@ -54,7 +54,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from aircraft.derivatives import DerivativeSet
-from controller import design_kernel, ident_kernel
+from controller import design_kernel, ident_check
 from controller.analysis import MARGINAL, first_move_gains
 from controller.design_model import N_XI
 from controller.ident_ekf import FilterErrorIdentifier
@@ -143,7 +143,7 @@ class IdentifiedModel:
         self.ctl_settings = settings
         self.cfg = ident or IdentificationSettings()
         self.estimator = make_estimator(prior, settings.dt_s, self.cfg)
-        ident_kernel.warm_up()  # the guard's loop_radii too, whichever estimator (compiled once, then numba's cache)
+        ident_check.warm_up()  # the guard's kernels, whichever estimator (compiled once, then numba's cache)
         self._radius_bound = max(1.0 + MARGINAL, math.exp(self.cfg.guard_max_real_s_1_s * settings.dt_s))
         self.accepted_set = prior
         self._provenance = dataclasses.replace(prior.provenance, method="on-line identification (controller.identification)")
@@ -160,11 +160,10 @@ class IdentifiedModel:
         # cost, zero reference); None with the DARE terminal cost (built in Python per step)
         self._check_data = None
         if getattr(lq.settings, "terminal_cost", "none") != "dare":
-            p_term, x_ss = np.zeros((N_XI + 3, N_XI + 3)), np.zeros((N_XI + 3, 4))
-            ref = np.zeros((lq.n, 3))
-            self._check_data = {rs: (lq.stage_w[rs], p_term, x_ss, ref) for rs in (True, False)}
+            p_term = np.zeros((N_XI + 3, N_XI + 3))
+            self._check_data = {rs: (lq.stage_w[rs], p_term, lq.n) for rs in (True, False)}
             zero = design_kernel.pack(prior)
-            ident_kernel.check_radii(zero, zero, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, self._tau_s, settings.dt_s,
+            ident_check.check_radii(zero, zero, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, self._tau_s, settings.dt_s,
                                      *self._check_data[True], _TRACKED)
         self._accepted_packed = (None, None)  # (set, design_kernel.pack(set)) of the last accepted set
         self.checked_set = prior  # the last set that passed the closed-loop check
@@ -247,15 +246,15 @@ class IdentifiedModel:
         s = self.ctl_settings
         x, th, ph = state.fast_state, state.theta_stab_rad, state.phi_stab_rad
         old = self._packed(self.accepted_set)
-        if self._check_data is not None:  # one compiled call (ident_kernel.check_radii): the same kernels, no Python
+        if self._check_data is not None:  # one compiled call (ident_check.check_radii): the same kernels, no Python
             p, q, r, alpha, beta = x
-            radii = ident_kernel.check_radii(cand_packed, old, p, q, r, alpha, beta, th, ph, self._tau_s, s.dt_s,
+            radii = ident_check.check_radii(cand_packed, old, p, q, r, alpha, beta, th, ph, self._tau_s, s.dt_s,
                                              *self._check_data[bool(roll_stick)], _TRACKED)
         else:  # the DARE terminal weight (controller.terminal) is built in Python: the step by step path
             lin, model = design_kernel.design_model_at(cand_packed, x, th, ph, self._tau_s, s.dt_s)
             f, fz = first_move_gains(self.lq, model, lin, roll_stick)
             _, old_model = design_kernel.design_model_at(old, x, th, ph, self._tau_s, s.dt_s)
-            radii = ident_kernel.loop_radii(model.ad, model.bd, old_model.ad, old_model.bd, f, fz, _TRACKED, s.dt_s)
+            radii = ident_check.loop_radii(model.ad, model.bd, old_model.ad, old_model.bd, f, fz, _TRACKED, s.dt_s)
         for label, radius in zip(("own model", "last accepted model"), radii):
             if radius > self._radius_bound:
                 return (f"closed loop: unstable around its {label} (spectral radius {radius:.6f}, "

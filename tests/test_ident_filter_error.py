@@ -209,11 +209,11 @@ def test_guard_loop_matrix_is_the_analysis_closed_loop(derivatives, trim, deriva
 
 
 def test_guard_compiled_spectral_radii_are_the_closed_loop_eigenvalues(derivatives, trim, derivatives_for):
-    """The guard's compiled check (ident_kernel.loop_radii) gives the spectral radius of
+    """The guard's compiled check (ident_check.loop_radii) gives the spectral radius of
     controller.analysis.closed_loop_matrix's eigenvalues around each of two plants, to 1e-13: the law designed
     on the intact set around its own model and around the half-rudder model, then on random matrices; and a
     law that destabilizes a plant shows a radius above 1."""
-    from controller import ident_kernel
+    from controller import ident_check
     from controller.analysis import closed_loop_matrix, first_move_gains
     from controller.design_model import discretize
     from controller.linearization import linearize
@@ -236,7 +236,7 @@ def test_guard_compiled_spectral_radii_are_the_closed_loop_eigenvalues(derivativ
         cases.append((a[0], a[1], rng.standard_normal((3, 8)), rng.standard_normal((3, 3))))
     above = 0
     for own, old, ff, ffz in cases:
-        got = ident_kernel.loop_radii(own.ad, own.bd, old.ad, old.bd, ff, ffz, _TRACKED, s.dt_s)
+        got = ident_check.loop_radii(own.ad, own.bd, old.ad, old.bd, ff, ffz, _TRACKED, s.dt_s)
         for plant, r in zip((own, old), got):
             want = np.max(np.abs(np.linalg.eigvals(closed_loop_matrix(ff, ffz, plant, s.dt_s))))
             assert abs(r - want) <= 1e-13 * want, (r, want)
@@ -245,14 +245,14 @@ def test_guard_compiled_spectral_radii_are_the_closed_loop_eigenvalues(derivativ
 
 
 def test_guard_one_call_check_is_the_step_by_step_check(derivatives, trim, derivatives_for):
-    """ident_kernel.check_radii (design models, the law's first-move gains and both radii in one compiled call)
+    """ident_check.check_radii (design models, the law's first-move gains and both radii in one compiled call)
     gives exactly the radii of the step-by-step path (design_kernel.design_model_at, analysis.first_move_gains,
     loop_radii) for intact, half-rudder and nearly-dead-rudder candidates, roll stick in and out."""
     import dataclasses
 
     import numpy as np
 
-    from controller import design_kernel, ident_kernel
+    from controller import design_kernel, ident_check
     from controller.analysis import first_move_gains
     from controller.lq import HorizonLQ
     from controller.model_guard import _TRACKED, IdentifiedModel
@@ -271,9 +271,45 @@ def test_guard_one_call_check_is_the_step_by_step_check(derivatives, trim, deriv
             lin, model = design_kernel.design_model_at(packed, x, th, ph, tau, s.dt_s)
             f, fz = first_move_gains(lq, model, lin, rs)
             _, old_model = design_kernel.design_model_at(old, x, th, ph, tau, s.dt_s)
-            want = ident_kernel.loop_radii(model.ad, model.bd, old_model.ad, old_model.bd, f, fz, _TRACKED, s.dt_s)
-            got = ident_kernel.check_radii(packed, old, *x, th, ph, tau, s.dt_s, *guard._check_data[rs], _TRACKED)
+            want = ident_check.loop_radii(model.ad, model.bd, old_model.ad, old_model.bd, f, fz, _TRACKED, s.dt_s)
+            got = ident_check.check_radii(packed, old, *x, th, ph, tau, s.dt_s, *guard._check_data[rs], _TRACKED)
             assert got == want
+
+
+def test_guard_first_gain_is_the_horizon_riccatis_bit_for_bit(derivatives, trim, derivatives_for):
+    """ident_check._first_gain (K_0 alone) is bit for bit controller.riccati.horizon_riccati's k0, which does not
+    depend on the data: the intact, half-rudder and dead-rudder laws at the trim and at random states, roll stick
+    in and out, a random terminal weight too, and nonzero data given to horizon_riccati."""
+    import dataclasses
+
+    from controller import design_kernel
+    from controller.ident_check import _first_gain
+    from controller.lq import HorizonLQ
+    from controller.riccati import horizon_riccati
+    from controller.settings import ControllerSettings
+    state = TruthModelPlant(derivatives_for).reset(trim)
+    s = ControllerSettings(failure_knowledge="identified")
+    lq = HorizonLQ(s)
+    tau = np.asarray(s.actuator_tau_s, dtype=float)
+    rng = np.random.default_rng(7)
+    sets = (derivatives, derivatives_for(INTACT.with_surface("rudder", 0.5)), dataclasses.replace(derivatives, c_n_dr=0.0))
+    n = 0
+    for d in sets:
+        for k in range(4):
+            x = np.array(state.fast_state) + (0 if k == 0 else rng.normal(0.0, 0.05, 5))
+            a, b, c, ad, bd, cd = design_kernel._model_at(design_kernel.pack(d), *x, state.theta_stab_rad,
+                                                          state.phi_stab_rad, tau, s.dt_s)
+            m = rng.normal(size=(11, 11))
+            for p_term in (np.zeros((11, 11)), 1e-3 * (m @ m.T)):
+                for rs in (True, False):
+                    w = lq.stage_w[rs]
+                    want = horizon_riccati(ad, bd, cd, a, b, c, rng.normal(0, 0.01, 8), rng.normal(0, 0.01, 3),
+                                           rng.normal(0, 0.05, (lq.n, 3)), w, s.dt_s, p_term,
+                                           rng.normal(0, 0.01, (11, 4)), tau)[6]
+                    got = _first_gain(ad, bd, cd, a, b, c, w, s.dt_s, p_term, lq.n)
+                    assert got.tobytes() == want.tobytes()
+                    n += 1
+    assert n == 48
 
 
 def test_filter_error_detects_and_identifies_a_dead_rudder_in_turbulence():
