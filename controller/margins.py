@@ -217,6 +217,31 @@ def _multi_loop_worst(kernel: "SensitivityKernel", omega: np.ndarray, st: np.nda
     return 1.0 / best, where
 
 
+AB13MD_OVER_BALANCED = 1e-4  # AB13MD's bound exceeds the balanced one by at most this, relative (seen: 1.0e-6)
+
+
+def worst_of_two(st_grid: np.ndarray, st_fine: np.ndarray, bal_grid: float, bal_fine: float) -> tuple[float, bool]:
+    """(AB13MD's bound at the fine grid's point if it is above the grid point's, else at the grid point's;
+    whether it is the fine point's): what _multi_loop_worst returns (``at > best``), most often with one
+    AB13MD call (~0.63 ms) instead of two. bal_*: the balanced D-scaled bounds there (margins_kernel).
+    AB13MD minimizes its bound over D (and G) scalings, so it is not above the balanced D's bound but by
+    its tolerance: over 1,180 peaks of the law's loops (sessions 7 and 9) AB13MD / balanced - 1 <= 1.0e-6;
+    AB13MD_OVER_BALANCED allows 100x that. AB13MD is called first where the balanced bound is larger; if
+    its value exceeds the other point's balanced bound x (1 + AB13MD_OVER_BALANCED), the other point's
+    AB13MD cannot exceed it and is not called (skipped at 237 of 260 peaks of three scenarios, both plants)."""
+    if bal_fine > bal_grid:
+        at = _ab13md(st_fine)
+        if at > bal_grid * (1.0 + AB13MD_OVER_BALANCED):
+            return at, True
+        best = _ab13md(st_grid)
+    else:
+        best = _ab13md(st_grid)
+        if best >= bal_fine * (1.0 + AB13MD_OVER_BALANCED):
+            return best, False
+        at = _ab13md(st_fine)
+    return (at, True) if at > best else (best, False)
+
+
 def _worst(kernel: "SensitivityKernel", omega: np.ndarray, st: np.ndarray, measure,
            refine: bool = True) -> tuple[float, float]:
     """(least disk margin alpha, its frequency rad/s) of 1 / measure(S - I/2) over the grid (st: S - I/2
@@ -277,15 +302,14 @@ def loop_margins(loop: Loop, omega: np.ndarray | None = None, refine: bool = Tru
 
 
 def _compiled_margins(kernel: SensitivityKernel, omega: np.ndarray, dt_s: float) -> DiskMargins:
-    """loop_margins' refined sweeps by controller.margins_kernel; AB13MD at the two frequencies it picks
-    (the grid's and the fine grid's multi-loop peaks), as _multi_loop_worst calls it."""
-    alphas, _, st_grid, st_fine, w_fine, w_grid = margins_kernel.sweeps(
+    """loop_margins' refined sweeps by controller.margins_kernel; the larger of AB13MD's bounds at the two
+    frequencies it picks (the grid's and the fine grid's multi-loop peaks), as _multi_loop_worst, by
+    worst_of_two."""
+    alphas, _, st_grid, st_fine, w_fine, w_grid, bal_grid, bal_fine = margins_kernel.sweeps(
         np.ascontiguousarray(kernel.poles, dtype=np.complex128), np.ascontiguousarray(kernel.cv, dtype=np.complex128),
         np.ascontiguousarray(kernel.vib, dtype=np.complex128), dt_s, omega, N_REFINE)
     per = [gain_phase(a) for a in alphas]
-    best, where = _ab13md(st_grid), float(w_grid)
-    at = _ab13md(st_fine)
-    if at > best:
-        best, where = at, float(w_fine)
+    best, fine = worst_of_two(st_grid, st_fine, bal_grid, bal_fine)
+    where = float(w_fine if fine else w_grid)
     gm, pm = gain_phase(1.0 / best)
     return DiskMargins(tuple(float(p[0]) for p in per), tuple(float(p[1]) for p in per), float(gm), float(pm), where)

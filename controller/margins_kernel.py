@@ -109,7 +109,8 @@ def _fine(omega, i, n_refine):
 @njit(cache=True)
 def sweeps(poles, cv, vib, dt, omega, n_refine):
     """(alpha per input (m,), multi-loop grid index i, S - I/2 there (m, m), its fine grid's best point's
-    S - I/2 (m, m) and frequency rad/s, the grid frequency omega_i); m > 1 inputs."""
+    S - I/2 (m, m) and frequency rad/s, the grid frequency omega_i, the balanced bounds at the grid's and
+    the fine grid's points); m > 1 inputs."""
     m = cv.shape[0]
     n = omega.shape[0]
     st = np.empty((n, m, m), dtype=np.complex128)
@@ -149,7 +150,7 @@ def sweeps(poles, cv, vib, dt, omega, n_refine):
         b = _balanced(st_f[w].copy())
         if b > best_f:
             best_f, at_f = b, w
-    return alphas, at, st[at].copy(), st_f[at_f].copy(), fine[at_f], omega[at]
+    return alphas, at, st[at].copy(), st_f[at_f].copy(), fine[at_f], omega[at], best, best_f
 
 
 def warm_up() -> None:

@@ -164,3 +164,37 @@ def test_the_kernels_largest_singular_value_is_the_svds():
     v = np.array([1.0, 2.0j, -0.5])
     assert _sigma_max(np.outer(v, v.conj())) == pytest.approx(np.linalg.norm(v) ** 2, rel=1e-13)
     assert _sigma_max(2.5 * np.eye(3, dtype=complex)) == pytest.approx(2.5, rel=1e-14)
+
+
+def test_ab13md_at_one_of_the_two_peaks_is_the_larger_of_both(derivatives_for, monkeypatch):
+    """worst_of_two gives what calling AB13MD at both multi-loop peaks and keeping the larger gives (the bound
+    and which point), bit for bit, on the law's loops and on random 3x3 matrices, calling it once where the
+    balanced bounds settle it; and AB13MD is not above the balanced bound beyond AB13MD_OVER_BALANCED."""
+    from controller import margins_kernel
+    pairs = []
+    for f, fz, plant in _law_loops(derivatives_for):
+        k = margins.SensitivityKernel(margins.loop_at_inputs(f, fz, plant))
+        if np.max(np.abs(k.poles)) < 1.0:
+            out = margins_kernel.sweeps(k.poles, k.cv, k.vib, DT, margins.frequency_grid(DT), margins.N_REFINE)
+            pairs.append((out[2], out[3]))
+    n_law = len(pairs)
+    rng = np.random.default_rng(9)
+    for _ in range(200):  # nearby random pairs: either may be the larger
+        m = rng.normal(size=(3, 3)) + 1j * rng.normal(size=(3, 3))
+        pairs.append((m, m + 0.02 * (rng.normal(size=(3, 3)) + 1j * rng.normal(size=(3, 3)))))
+    calls = []
+    real = margins._ab13md
+    monkeypatch.setattr(margins, "_ab13md", lambda m: calls.append(1) or real(m))
+    picked_fine = 0
+    for i, (st_grid, st_fine) in enumerate(pairs):
+        if i == n_law:
+            law_calls = len(calls)
+        bal = [margins_kernel._balanced(m.copy()) for m in (st_grid, st_fine)]
+        a_grid, a_fine = real(st_grid), real(st_fine)
+        assert a_grid <= bal[0] * (1.0 + margins.AB13MD_OVER_BALANCED)
+        assert a_fine <= bal[1] * (1.0 + margins.AB13MD_OVER_BALANCED)
+        want = (a_fine, True) if a_fine > a_grid else (a_grid, False)
+        assert margins.worst_of_two(st_grid, st_fine, *bal) == want
+        picked_fine += want[1]
+    assert 0 < picked_fine < len(pairs)
+    assert law_calls < 1.3 * n_law  # mostly one call of two on the law's loops
