@@ -76,13 +76,40 @@ def _kind(block) -> str:
     return "paragraph"
 
 
+class FigureRow(list):
+    """Two half-width figures side by side (one line of the page's inline flow), in a block of their own."""
+
+
+def figure_rows(blocks: list) -> list:
+    """``blocks`` with each run of half-width figures cut into FigureRows of two (the last may hold one).
+
+    For print only: two half figures fill a line (49.3 % each), so the rows are the lines the inline
+    flow makes anyway, and a scenario page's pixels do not change. What changes is the page breaking:
+    WeasyPrint (70) lays the inline-block figures of one long flow out again and again at each page's
+    end (the appendix's 92 figures ~4 times each) and leaves much of a page blank before a heading; a
+    block per row breaks between rows. Appendix A: 48 -> 28 pages, its layout's CPU halved."""
+    out = []
+    for b in blocks:
+        if isinstance(b, Figure) and b.size == "half":
+            if out and isinstance(out[-1], FigureRow) and len(out[-1]) < 2:
+                out[-1].append(b)
+            else:
+                out.append(FigureRow([b]))
+        else:
+            out.append(b)
+    return out
+
+
 def render_html(doc: Document, for_print: bool = False) -> str:
     """The document as one self-contained HTML page; ``for_print``: the HTML the PDF is laid out from
-    (a table with ``in_print`` False shows its caption and a line saying where its rows are)."""
+    (a table with ``in_print`` False shows its caption and a line saying where its rows are; half-width
+    figures two to a block: figure_rows)."""
     toc = number_document(doc)
     env = jinja2.Environment(loader=jinja2.PackageLoader("reports", "templates"), autoescape=True,
                              trim_blocks=True, lstrip_blocks=True)
     env.filters["kind"] = _kind
+    env.filters["figure_rows"] = figure_rows
+    env.tests["figure_row"] = lambda b: isinstance(b, FigureRow)
     return env.get_template("document.html").render(doc=doc, toc=toc, for_print=for_print)
 
 

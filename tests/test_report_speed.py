@@ -269,3 +269,49 @@ def test_a_table_not_in_print_is_in_the_html_and_only_named_in_the_pdf(tmp_path)
     assert "Table 1. Long table." in text and "Table 2. Short table." in text and "kept-row" in text
     assert "Not printed: 40 rows of 2 columns (setting, value), in the HTML report." in text
     assert "value-" not in text
+
+
+def _half_figures_document():
+    from reports.document import Document, Figure as DocFigure, Section
+    png = plots.png_b64(_figure())
+    subs = [Section(f"Scenario {k}", [DocFigure(png, f"Figure {k}.{i}.", size="half") for i in range(n)]
+                    + ([DocFigure(png, f"Wide {k}.", size="full"), DocFigure(png, f"After {k}.", size="half")]
+                       if k == 1 else [])) for k, n in enumerate((3, 4, 5))]
+    return Document("Rows test", [], [], [Section("Appendix", ["Intro."] + subs)], "GEN")
+
+
+def test_print_puts_half_figures_two_to_a_row_and_the_screen_html_keeps_its_flow(tmp_path):
+    import re
+    from reports.render import render_html
+    doc = _half_figures_document()
+    screen, paper = render_html(doc), render_html(doc, for_print=True)
+    assert "figrow" not in screen
+    rows = [re.findall(r"<figcaption><b>Figure \d+\.</b> ([^<]*)</figcaption>", r)
+            for r in re.findall(r'<div class="figrow">(.*?)</div>\n(?!</figure>)', paper, re.S)]
+    # each run of half figures two at a time (an odd one alone); a full-width figure ends a run
+    assert rows == [["Figure 0.0.", "Figure 0.1."], ["Figure 0.2."], ["Figure 1.0.", "Figure 1.1."],
+                    ["Figure 1.2.", "Figure 1.3."], ["After 1."], ["Figure 2.0.", "Figure 2.1."],
+                    ["Figure 2.2.", "Figure 2.3."], ["Figure 2.4."]]
+    assert paper.count("<figure") == screen.count("<figure") == 14
+    # the rows are the lines the inline flow made: the same pages, pixel for pixel
+    pytest.importorskip("weasyprint")
+    import shutil
+    import subprocess
+    from reports import render
+    _, rows_pdf = render.render_document(doc, tmp_path / "rows", workers=1)
+    if rows_pdf is None:
+        pytest.skip("WeasyPrint cannot run here")
+    original = render.figure_rows
+    try:
+        render.figure_rows = lambda blocks: blocks  # the flow as it was: no rows
+        _, flow_pdf = render.render_document(_half_figures_document(), tmp_path / "flow", workers=1)
+    finally:
+        render.figure_rows = original
+    assert _pdf_facts(rows_pdf) == _pdf_facts(flow_pdf)
+    if shutil.which("pdftoppm"):
+        for name, pdf in (("r", rows_pdf), ("f", flow_pdf)):
+            subprocess.run(["pdftoppm", "-r", "40", "-png", str(pdf), str(tmp_path / name)], check=True)
+        for page in sorted(tmp_path.glob("r-*.png")):
+            x = np.asarray(Image.open(page).convert("RGB"), int)
+            y = np.asarray(Image.open(tmp_path / page.name.replace("r-", "f-")).convert("RGB"), int)
+            assert x.shape == y.shape and int(np.abs(x - y).max()) == 0, page.name
