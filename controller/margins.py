@@ -28,8 +28,10 @@ A nominally unstable frozen-time loop (a pole outside the unit circle) has no ma
 
 Discrete time: the frequency grid runs to the Nyquist frequency pi/dt (314 rad/s at 100 Hz), log
 spaced, then each margin's worst frequency is refined on a fine local grid. The sweeps are compiled
-(controller.margins_kernel; the numpy ones here are its reference, loop_margins(compiled=False)); AB13MD
-(~0.6 ms a call, twice per loop) is then most of the cost: ~2 ms per frozen-time loop (docs/performance.md).
+(controller.margins_kernel; the numpy ones here are its reference, loop_margins(compiled=False)), and
+disk_margins builds the loop and its sensitivity in the same compiled call; AB13MD (~0.63 ms a call, at
+one of the two multi-loop peaks most often: worst_of_two) is then most of the cost: ~0.9 ms per
+frozen-time loop (docs/performance.md).
 """
 
 from __future__ import annotations
@@ -39,7 +41,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from controller import margins_kernel
+from controller import margins_kernel, numpy_lapack
 from controller.analysis import MARGINAL, N_Z
 from controller.design_model import N_ACT, N_XI, DiscreteModel
 from controller.lq import TRACKED_ROWS
@@ -270,9 +272,35 @@ def single_loop(loop, i: int):
     return -closed[i, i]
 
 
+_TRACKED = np.array(TRACKED_ROWS, dtype=np.int64)
+_grids: dict[float, np.ndarray] = {}  # dt_s -> frequency_grid(dt_s) (never written to)
+
+
 def disk_margins(f: np.ndarray, fz: np.ndarray, plant: DiscreteModel, omega: np.ndarray | None = None,
-                 refine: bool = True) -> DiskMargins:
-    """Disk margins of the law with first-move gains (f, fz) closing the loop around ``plant``."""
+                 refine: bool = True, compiled: bool = True) -> DiskMargins:
+    """Disk margins of the law with first-move gains (f, fz) closing the loop around ``plant``. compiled (the
+    default grid, refined, numpy's LAPACK found: controller.numpy_lapack): the loop, its sensitivity's
+    eigendecomposition and the sweeps in one call (margins_kernel.margins_sweeps), then AB13MD
+    (worst_of_two): the same bits as loop_margins(loop_at_inputs(f, fz, plant)) (tests/test_margins.py),
+    which runs otherwise, and where the kernel refuses the loop (dgeev not converged, singular eigenvectors)."""
+    if compiled and refine and omega is None and numpy_lapack.AVAILABLE and plant.bd.shape[1] == N_ACT:
+        dt = plant.dt_s
+        grid = _grids.get(dt)
+        if grid is None:
+            grid = _grids.setdefault(dt, frequency_grid(dt))
+        out = margins_kernel.margins_sweeps_checked(
+            np.ascontiguousarray(plant.ad, dtype=float), np.ascontiguousarray(plant.bd, dtype=float),
+            np.ascontiguousarray(f, dtype=float), np.ascontiguousarray(fz, dtype=float), _TRACKED, float(dt), grid,
+            N_REFINE, MARGINAL)
+        if out[0] == 0:
+            if not out[1]:
+                zeros = (0.0,) * N_ACT
+                return DiskMargins(zeros, zeros, 0.0, 0.0, float("nan"), nominally_stable=False)
+            alphas, _, st_grid, st_fine, w_fine, w_grid, bal_grid, bal_fine = out[2:]
+            best, fine = worst_of_two(st_grid, st_fine, bal_grid, bal_fine)
+            gm, pm = gain_phase(np.append(alphas, 1.0 / best))  # elementwise as four calls (tested)
+            return DiskMargins(tuple(gm[:N_ACT].tolist()), tuple(pm[:N_ACT].tolist()), float(gm[N_ACT]),
+                               float(pm[N_ACT]), float(w_fine if fine else w_grid))
     return loop_margins(loop_at_inputs(f, fz, plant), omega, refine)
 
 

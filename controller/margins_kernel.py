@@ -23,6 +23,10 @@ import math
 import numpy as np
 from numba import njit
 
+from controller.modes_kernel import _abs_array
+from controller.compiled import interruptible
+from controller.numpy_lapack import AVAILABLE, eig, matmul_complex, matmul_real, solve_complex, solve_real
+
 BALANCING_SWEEPS = 6  # as controller.margins._balanced_upper
 
 
@@ -153,8 +157,95 @@ def sweeps(poles, cv, vib, dt, omega, n_refine):
     return alphas, at, st[at].copy(), st_f[at_f].copy(), fine[at_f], omega[at], best, best_f
 
 
+@njit(cache=True)
+def loop_sensitivity(ad, bd, f, fz, tracked, dt):
+    """controller.margins.SensitivityKernel(loop_at_inputs(f, fz, plant)) with numpy's rounding: the loop broken
+    at the actuator commands (controller.margins.Loop: a, b, c), its closed-loop matrix a - b c, numpy's dgeev
+    of it (numpy.linalg.eig's real/complex split), C V and V^-1 B by numpy's own cblas gemm and gesv
+    (controller.numpy_lapack). Returns (status: 0, or 2 dgeev did not converge, 3 V singular (numpy raises);
+    poles (11,), C V (3, 11), V^-1 B (11, 3), all complex)."""
+    n_xi, m = ad.shape[0], bd.shape[1]
+    n = n_xi + m
+    csel = np.zeros((m, n_xi))
+    for i in range(m):
+        csel[i, tracked[i]] = 1.0
+    dfz = np.empty((m, m))
+    for i in range(m):
+        for j in range(m):
+            dfz[i, j] = dt * fz[i, j]
+    dk = f - matmul_real(dfz, csel)  # controller_matrices: f - dt fz @ c
+    c = np.empty((m, n))  # Loop.c = -[dk, ck]
+    for i in range(m):
+        for j in range(n_xi):
+            c[i, j] = -dk[i, j]
+        for j in range(m):
+            c[i, n_xi + j] = -fz[i, j]
+    a = np.zeros((n, n))  # [[Ad, 0], [-dt C, I]]
+    b = np.zeros((n, m))  # [Bd; 0]
+    for i in range(n_xi):
+        for j in range(n_xi):
+            a[i, j] = ad[i, j]
+        for j in range(m):
+            b[i, j] = bd[i, j]
+    for i in range(m):
+        for j in range(n_xi):
+            a[n_xi + i, j] = -dt * csel[i, j]
+        a[n_xi + i, n_xi + i] = 1.0
+    acl = a - matmul_real(b, c)
+    info, real, wr, wi, vr = eig(acl)
+    poles = np.empty(n, dtype=np.complex128)
+    if info != 0:
+        return 2, poles, np.empty((m, n), dtype=np.complex128), np.empty((n, m), dtype=np.complex128)
+    if real:
+        for k in range(n):
+            poles[k] = complex(wr[k], 0.0)
+        cv = matmul_real(c, vr).astype(np.complex128)
+        ok, vib_r = solve_real(vr, b)
+        vib = vib_r.astype(np.complex128)
+    else:
+        vec = np.empty((n, n), dtype=np.complex128)
+        k = 0
+        while k < n:
+            if wi[k] == 0.0:
+                for i in range(n):
+                    vec[i, k] = complex(vr[i, k], 0.0)
+                k += 1
+            else:
+                for i in range(n):
+                    vec[i, k] = complex(vr[i, k], vr[i, k + 1])
+                    vec[i, k + 1] = complex(vr[i, k], -vr[i, k + 1])
+                k += 2
+        for k in range(n):
+            poles[k] = complex(wr[k], wi[k])
+        cv = matmul_complex(c.astype(np.complex128), vec)
+        ok, vib = solve_complex(vec, b.astype(np.complex128))
+    return (3 if ok != 0 else 0), poles, cv, vib
+
+
+@njit(cache=True)
+def margins_sweeps(ad, bd, f, fz, tracked, dt, omega, n_refine, marginal):
+    """loop_sensitivity, the nominal stability test (max |pole| > 1 + marginal: numpy's |z| of an array) and
+    sweeps, in one call: (status, stable, then sweeps' eight values)."""
+    status, poles, cv, vib = loop_sensitivity(ad, bd, f, fz, tracked, dt)
+    radius = 0.0
+    for k in range(poles.shape[0]):
+        radius = max(radius, _abs_array(poles[k].real, poles[k].imag))
+    if status != 0 or radius > 1.0 + marginal:
+        m = cv.shape[0]
+        e = np.empty((m, m), dtype=np.complex128)
+        return status, False, np.empty(m), -1, e, e, 0.0, 0.0, 0.0, 0.0
+    alphas, at, st_g, st_f, w_f, w_g, bal_g, bal_f = sweeps(poles, cv, vib, dt, omega, n_refine)
+    return status, True, alphas, at, st_g, st_f, w_f, w_g, bal_g, bal_f
+
+
+margins_sweeps_checked = interruptible(margins_sweeps)
+
+
 def warm_up() -> None:
-    """Compile (or load from numba's cache) the kernel now, not in the first modes row."""
+    """Compile (or load from numba's cache) the kernels now, not in the first modes row."""
     poles = np.array([0.5 + 0.1j, 0.5 - 0.1j, 0.2 + 0j])
     sweeps(poles, np.ones((3, 3), dtype=np.complex128), np.eye(3, dtype=np.complex128), 0.01,
            np.logspace(-2, 2, 8), 4)
+    if AVAILABLE:
+        margins_sweeps(0.5 * np.eye(8), np.full((8, 3), 0.01), np.zeros((3, 8)), np.zeros((3, 3)),
+                       np.array([0, 3, 4]), 0.01, np.logspace(-2, 2, 8), 4, 1e-9)

@@ -30,9 +30,12 @@ from numba import njit
 from numba.core import cgutils, types
 from numba.extending import intrinsic
 
-# (symbol name pattern, integer width): numpy's own wheels (scipy-openblas, ILP64), then plain builds
-_PATTERNS = (("scipy_{}_64_", np.int64), ("{}_64_", np.int64), ("scipy_{}_", np.int32), ("{}_", np.int32))
+# (LAPACK name pattern, CBLAS name pattern, integer width): numpy's own wheels (scipy-openblas, ILP64), then
+# plain builds
+_PATTERNS = (("scipy_{}_64_", "scipy_cblas_{}64_", np.int64), ("{}_64_", "cblas_{}64_", np.int64),
+             ("scipy_{}_", "scipy_cblas_{}", np.int32), ("{}_", "cblas_{}", np.int32))
 _ROUTINES = ("dgeev", "dgesv", "zgesv")
+_CBLAS = ("dgemm", "zgemm")
 
 
 def _find():
@@ -41,27 +44,27 @@ def _find():
         lib = ctypes.CDLL(_umath_linalg.__file__)
     except (ImportError, OSError):
         return None, None
-    for pattern, width in _PATTERNS:
+    for lapack, cblas, width in _PATTERNS:
+        names = {r: lapack.format(r) for r in _ROUTINES} | {r: cblas.format(r) for r in _CBLAS}
         try:
-            found = {r: ctypes.cast(getattr(lib, pattern.format(r)), ctypes.c_void_p).value for r in _ROUTINES}
+            return {r: (n, ctypes.cast(getattr(lib, n), ctypes.c_void_p).value) for r, n in names.items()}, width
         except AttributeError:
             continue
-        return {pattern.format(r): a for r, a in found.items()}, width
     return None, None
 
 
 _SYMBOLS, INT = _find()
 AVAILABLE = _SYMBOLS is not None and platform.machine() in ("x86_64", "AMD64") and sys.platform.startswith("linux")
 if AVAILABLE:
-    for _name, _address in _SYMBOLS.items():
+    for _name, _address in _SYMBOLS.values():
         ll.add_symbol(_name, _address)
-    _names = {r: next(n for n in _SYMBOLS if r in n) for r in _ROUTINES}
+    _names = {r: n for r, (n, _) in _SYMBOLS.items()}
     libm = ctypes.util.find_library("m")
     if libm:
         ll.load_library_permanently(libm)
 else:  # never called (the callers check AVAILABLE); names that resolve nowhere keep the module importable
     INT = np.int64
-    _names = {r: f"vvroll_missing_{r}" for r in _ROUTINES}
+    _names = {r: f"vvroll_missing_{r}" for r in _ROUTINES + _CBLAS}
 
 _P = types.voidptr
 _L = types.int64  # the hidden lengths of the Fortran character arguments (gfortran: size_t)
@@ -70,6 +73,14 @@ dgeev = types.ExternalFunction(_names["dgeev"], types.void(*([_P] * 14), _L, _L)
 #: dgesv(n, nrhs, a, lda, ipiv, b, ldb, info), and zgesv alike (complex a, b)
 dgesv = types.ExternalFunction(_names["dgesv"], types.void(*([_P] * 8)))
 zgesv = types.ExternalFunction(_names["zgesv"], types.void(*([_P] * 8)))
+_I32, _N = types.int32, (types.int64 if INT is np.int64 else types.int32)
+#: cblas_dgemm(order, transa, transb, m, n, k, alpha, a, lda, b, ldb, beta, c, ldc) (alpha, beta: doubles)
+cblas_dgemm = types.ExternalFunction(_names["dgemm"], types.void(_I32, _I32, _I32, _N, _N, _N, types.float64, _P, _N, _P,
+                                                                 _N, types.float64, _P, _N))
+#: cblas_zgemm alike, alpha and beta by pointer
+cblas_zgemm = types.ExternalFunction(_names["zgemm"], types.void(_I32, _I32, _I32, _N, _N, _N, _P, _P, _N, _P, _N, _P, _P,
+                                                                 _N))
+ROW_MAJOR, NO_TRANS = 101, 111
 
 
 @intrinsic
@@ -117,13 +128,13 @@ def eig(m):
 
 
 @njit(cache=True)
-def inverse_real(v):
-    """numpy.linalg.inv by numpy's dgesv (A X = I): (info, inverse)."""
-    n = v.shape[0]
+def solve_real(v, rhs):
+    """numpy.linalg.solve(v, rhs) of real arrays by numpy's dgesv: (info, solution (n, m))."""
+    n, m = v.shape[0], rhs.shape[1]
     a = np.asfortranarray(v.copy())
-    x = np.asfortranarray(np.eye(n))
+    x = np.asfortranarray(rhs.copy())
     ipiv = np.empty(n, dtype=INT)
-    ints = np.array([n, n, n, n, 0], dtype=INT)  # n, nrhs, lda, ldb, info
+    ints = np.array([n, m, n, n, 0], dtype=INT)  # n, nrhs, lda, ldb, info
     dgesv(ints[0:].ctypes, ints[1:].ctypes, a.ctypes, ints[2:].ctypes, ipiv.ctypes, x.ctypes, ints[3:].ctypes,
           ints[4:].ctypes)
     a[0, 0] = ipiv[0]
@@ -131,14 +142,47 @@ def inverse_real(v):
 
 
 @njit(cache=True)
-def inverse_complex(v):
-    """numpy.linalg.inv of a complex matrix by numpy's zgesv: (info, inverse)."""
-    n = v.shape[0]
+def solve_complex(v, rhs):
+    """numpy.linalg.solve(v, rhs) of complex arrays by numpy's zgesv: (info, solution (n, m))."""
+    n, m = v.shape[0], rhs.shape[1]
     a = np.asfortranarray(v.copy())
-    x = np.asfortranarray(np.eye(n).astype(np.complex128))
+    x = np.asfortranarray(rhs.copy())
     ipiv = np.empty(n, dtype=INT)
-    ints = np.array([n, n, n, n, 0], dtype=INT)
+    ints = np.array([n, m, n, n, 0], dtype=INT)
     zgesv(ints[0:].ctypes, ints[1:].ctypes, a.ctypes, ints[2:].ctypes, ipiv.ctypes, x.ctypes, ints[3:].ctypes,
           ints[4:].ctypes)
     a[0, 0] = ipiv[0]
     return int(ints[4]), np.ascontiguousarray(x)
+
+
+@njit(cache=True)
+def inverse_real(v):
+    """numpy.linalg.inv by numpy's dgesv (A X = I): (info, inverse)."""
+    return solve_real(v, np.eye(v.shape[0]))
+
+
+@njit(cache=True)
+def inverse_complex(v):
+    """numpy.linalg.inv of a complex matrix by numpy's zgesv: (info, inverse)."""
+    return solve_complex(v, np.eye(v.shape[0]).astype(np.complex128))
+
+
+@njit(cache=True)
+def matmul_real(a, b):
+    """a @ b of C-contiguous real matrices as numpy's matmul computes it (cblas_dgemm, row major)."""
+    m, k, n = a.shape[0], a.shape[1], b.shape[1]
+    out = np.empty((m, n))
+    cblas_dgemm(ROW_MAJOR, NO_TRANS, NO_TRANS, m, n, k, 1.0, a.ctypes, k, b.ctypes, n, 0.0, out.ctypes, n)
+    return out
+
+
+@njit(cache=True)
+def matmul_complex(a, b):
+    """a @ b of C-contiguous complex matrices as numpy's matmul computes it (cblas_zgemm, row major)."""
+    m, k, n = a.shape[0], a.shape[1], b.shape[1]
+    out = np.empty((m, n), dtype=np.complex128)
+    scalars = np.array([1.0 + 0j, 0j])
+    cblas_zgemm(ROW_MAJOR, NO_TRANS, NO_TRANS, m, n, k, scalars[0:].ctypes, a.ctypes, k, b.ctypes, n, scalars[1:].ctypes,
+                out.ctypes, n)
+    scalars[0] = a[0, 0] + b[0, 0]  # keep the buffers alive past the call
+    return out

@@ -11,7 +11,7 @@ import control
 from aircraft.damage import Damage
 from controller import margins
 from controller.analysis import closed_loop_matrix, first_move_gains
-from controller.design_model import discretize
+from controller.design_model import DiscreteModel, discretize
 from controller.linearization import linearize
 from controller.lq import HorizonLQ
 from controller.settings import ControllerSettings
@@ -198,3 +198,32 @@ def test_ab13md_at_one_of_the_two_peaks_is_the_larger_of_both(derivatives_for, m
         picked_fine += want[1]
     assert 0 < picked_fine < len(pairs)
     assert law_calls < 1.3 * n_law  # mostly one call of two on the law's loops
+
+
+def test_the_compiled_margins_row_is_loop_margins_bit_for_bit(derivatives_for):
+    """disk_margins' one-call path (loop, sensitivity by numpy's own dgeev/gemm/gesv, sweeps, worst_of_two)
+    against loop_margins(loop_at_inputs(...)) on the law's loops and on synthetic ones: random gains around
+    stable and unstable plants, and plants whose loop has only real poles (numpy's real eig branch)."""
+    from controller import numpy_lapack
+    if not numpy_lapack.AVAILABLE:
+        pytest.skip("numpy's LAPACK symbols not found")
+    cases = list(_law_loops(derivatives_for))
+    rng = np.random.default_rng(11)
+    for i in range(30):
+        ad = np.diag(rng.uniform(0.3, 0.99, 8)) + np.triu(rng.normal(scale=0.05, size=(8, 8)), 1)
+        if i % 3 == 1:
+            ad = ad + np.tril(rng.normal(scale=0.2, size=(8, 8)), -1)  # complex poles
+        if i % 3 == 2:
+            ad[0, 0] = 1.2  # unstable
+        bd = rng.normal(scale=0.05, size=(8, 3))
+        f, fz = rng.normal(scale=0.3, size=(3, 8)) * (i % 2), rng.normal(scale=0.3, size=(3, 3)) * (i % 2)
+        cases.append((f, fz, DiscreteModel(ad=ad, bd=bd, cd=np.zeros(8), dt_s=DT)))
+    stable = real_loops = 0
+    for f, fz, plant in cases:
+        loop = margins.loop_at_inputs(f, fz, plant)
+        got, want = margins.disk_margins(f, fz, plant), margins.loop_margins(loop)
+        assert got.nominally_stable == want.nominally_stable
+        np.testing.assert_array_equal(np.array(got.row()).view(np.uint64), np.array(want.row()).view(np.uint64))
+        stable += got.nominally_stable
+        real_loops += np.isrealobj(np.linalg.eig(loop.a - loop.b @ loop.c)[0])
+    assert 0 < stable < len(cases) and real_loops > 0

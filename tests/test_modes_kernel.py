@@ -135,3 +135,23 @@ def test_a_non_finite_plant_model_raises_as_the_reference(derivatives_for):
     for compiled in (True, False):
         with pytest.raises(np.linalg.LinAlgError, match="infs or NaNs"):
             modes_row(f, fz, bad, (0.1, 0.0, 0.0, 0.05, 0.0), 0.0, 0.5, TAU, DT, compiled=compiled)
+
+
+def test_numpys_own_gemm_and_gesv_give_numpys_bits():
+    """controller.numpy_lapack's matmul and solve (numpy's OpenBLAS called from numba) against numpy's @ and
+    linalg.solve/inv, real and complex, at the loop's sizes: equal bit for bit (the same library)."""
+    rng = np.random.default_rng(5)
+    for _ in range(200):
+        a, b = rng.normal(size=(3, 11)), rng.normal(size=(11, 11))
+        v = rng.normal(size=(11, 11)) + 1j * rng.normal(size=(11, 11))
+        x = rng.normal(size=(11, 3))
+        np.testing.assert_array_equal(numpy_lapack.matmul_real(a, b), a @ b)
+        np.testing.assert_array_equal(numpy_lapack.matmul_complex(a.astype(complex), v), a @ v)
+        np.testing.assert_array_equal(numpy_lapack.solve_complex(v, x.astype(complex))[1], np.linalg.solve(v, x))
+        np.testing.assert_array_equal(numpy_lapack.solve_real(b, x)[1], np.linalg.solve(b, x))
+        np.testing.assert_array_equal(numpy_lapack.inverse_complex(v)[1], np.linalg.inv(v))
+        info, real, wr, wi, vr = numpy_lapack.eig(b)
+        lam, _ = np.linalg.eig(b)
+        assert info == 0 and not real
+        np.testing.assert_array_equal(wr + 1j * wi, lam)
+    assert numpy_lapack.solve_real(np.zeros((3, 3)), np.eye(3))[0] > 0  # singular: LAPACK's info, numpy raises
