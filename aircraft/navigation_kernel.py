@@ -82,11 +82,18 @@ def advance(nav: navigation.TruthNavigation, x_start, x_end, h_s: float) -> None
 
 def trajectory(nav: navigation.TruthNavigation, x7, tas_fps: float) -> navigation.Trajectory:
     """What ``nav.trajectory(x7, tas_fps)`` returns (X7 array), compiled."""
+    return navigation.Trajectory(*trajectory_values(nav, x7, tas_fps))
+
+
+def trajectory_values(nav: navigation.TruthNavigation, x7, tas_fps: float) -> tuple:
+    """:func:`trajectory`'s fields as a tuple in Trajectory's order (psi_stab_rad, gamma_rad, tas_fps,
+    north_ft, east_ft, altitude_ft, latitude_deg, longitude_deg): what the truth plant's 100-Hz state
+    reads (building the frozen dataclass cost ~2 us of the call's ~4.7, timeit)."""
     lat0, lon0 = navigation.START_LATITUDE_DEG, navigation.START_LONGITUDE_DEG
     m_ft, n_ft = _radii(lat0)
     gamma, lat, lon = _trajectory_checked(nav.u_fps, nav.psi_rad, nav.north_ft, nav.east_ft, nav.altitude_ft,
                                           x7, m_ft, n_ft, lat0, lon0)
-    return navigation.Trajectory(nav.psi_rad, gamma, tas_fps, nav.north_ft, nav.east_ft, nav.altitude_ft, lat, lon)
+    return nav.psi_rad, gamma, tas_fps, nav.north_ft, nav.east_ft, nav.altitude_ft, lat, lon
 
 
 def warm_up() -> None:

@@ -10,6 +10,7 @@ extracted from the damaged JSBSim aircraft (:func:`aircraft.extraction.extract`)
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from typing import Callable
 
@@ -179,17 +180,19 @@ class TruthModelPlant:
     def _plant_state(self, p, q, r, alpha, beta, theta, phi, surfaces_rad, rates_rad_s, nz_g, tr) -> PlantState:
         """The PlantState of :meth:`state` and :meth:`state_reference`: rates rad/s and angles rad in
         stability axes, surfaces (elevator, aileron, rudder) rad and rad/s, nz g, ``tr`` the
-        navigation's trajectory (aircraft.navigation)."""
+        navigation's trajectory: aircraft.navigation.Trajectory's fields as a tuple in its order
+        (navigation_kernel.trajectory_values)."""
         trim = self.trim
         de, da, dr = surfaces_rad
         rde, rda, rdr = rates_rad_s
+        psi, gamma, tas, north, east, altitude, lat, lon = tr
         return PlantState.from_values((  # PlantState's field order, t_s ... longitude_deg
             self.t_s, p, q, r, alpha, beta, theta, phi,
             de, da, dr, rde, rda, rdr,
             alpha + (trim.alpha_body_rad if trim else 0.0),  # alpha_body_rad
             trim.condition.mach if trim else float("nan"),  # mach
-            tr.altitude_ft, nz_g, self.actuators.saturation_events, tuple(self.actuators.rate_limited.tolist()),
-            tr.psi_stab_rad, tr.gamma_rad, tr.tas_fps, tr.north_ft, tr.east_ft, tr.latitude_deg, tr.longitude_deg))
+            altitude, nz_g, self.actuators.saturation_events, tuple(self.actuators.rate_limited.tolist()),
+            psi, gamma, tas, north, east, lat, lon))
 
     def state(self) -> PlantState:
         p, q, r, v_u, w_u, theta, phi = self.x.tolist()  # floats, as float(v) of each
@@ -209,7 +212,7 @@ class TruthModelPlant:
                                                            dist.rates_ned, dist.u_fps,
                                                            np.asarray(self.actuators.position, dtype=float))
             tas += dv
-        tr = navigation_kernel.trajectory(self.nav, self.x, tas)  # = self.nav.trajectory(self.x, tas), compiled
+        tr = navigation_kernel.trajectory_values(self.nav, self.x, tas)  # self.nav.trajectory(self.x, tas)'s fields
         return self._plant_state(p, q, r, alpha, beta, theta, phi, (de, da, dr), (rde, rda, rdr), nz, tr)
 
     def state_reference(self) -> PlantState:
@@ -228,5 +231,5 @@ class TruthModelPlant:
         nz = -(d.u_bar_fps / d.g_ft_s2) * (d.c_z_alpha * alpha + d.c_z_q * q + d.c_z_de * de + d.z_intercept_1_s)
         if self.disturbance:
             nz = self.disturbance.load_factor_g(d, self.x, self.actuators.position, self.psi_stab_rad)
-        tr = self.nav.trajectory(self.x, tas)
+        tr = dataclasses.astuple(self.nav.trajectory(self.x, tas))
         return self._plant_state(p, q, r, alpha, beta, theta, phi, (de, da, dr), (rde, rda, rdr), nz, tr)

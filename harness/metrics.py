@@ -7,6 +7,7 @@ from a run's history.csv, so reports and tests judge exactly what was written.
 
 from __future__ import annotations
 
+import collections
 import dataclasses
 import math
 from dataclasses import dataclass
@@ -319,12 +320,19 @@ def summary_tables(df: pd.DataFrame, tm: pd.DataFrame | None) -> dict:
         out.update({
             "t_end_s": float(df.t_s.values[-1]),
             "peak_rate_rad_s": {s: _max_abs(df[f"{s}_rate_rad_s"]) for s in ("de", "da", "dr")},
-            "lp_steps": {k: int(v) for k, v in df.lp_status.value_counts().items()},
+            "lp_steps": _counts(df.lp_status),
         })
     if tm is not None and not tm.empty:
         out["controller_ms"] = {col: timing_summary(tm[col].values)
                                 for col in ("linearize_ms", "lq_ms", "limiter_ms", "controller_ms")}
     return out
+
+
+def _counts(column: pd.Series) -> dict[str, int]:
+    """{value: count} of a text column, NA left out, most frequent first: Series.value_counts() as a
+    dict (0.2 against 0.4 ms for 500 rows; its order among equal counts may differ, and metrics.json
+    sorts its keys)."""
+    return dict(collections.Counter(column.dropna().tolist()).most_common())
 
 
 def timing_summary(ms) -> dict:

@@ -308,3 +308,21 @@ def test_the_terminal_shows_findings_and_info_apart_from_gating_fails(capsys, mo
     assert [line.split()[0] for line in out[::2]] == ["FAIL", "FIND", "INFO"]
     assert out[1].strip() == "not captured: final phi +71.3 deg, 18.7 deg short of +90.0 deg"
     assert "(not gating)" not in "\n".join(out) and "\033[" not in "\n".join(out)  # no colour into a pipe
+
+
+def test_the_lp_step_counts_are_value_counts():
+    """metrics.summary_tables' lp_steps (collections.Counter) hold what Series.value_counts gives: the
+    same counts, NA left out, most frequent first; on a str column and on an object one with NaN."""
+    import io
+
+    import pandas as pd
+
+    from harness.metrics import _counts
+    text = "lp_status\n" + "\n".join(["inactive"] * 7 + ["optimal"] * 3 + [""] * 2 + ["least_violation"] * 3) + "\n"
+    for col in (pd.read_csv(io.StringIO(text)).lp_status, pd.Series(["a", None, "b", "a", float("nan")], dtype=object),
+                pd.Series(pd.array(["x", "y", "x"], dtype="str"))):
+        want = {k: int(v) for k, v in col.value_counts().items()}
+        got = _counts(col)
+        assert sorted(got.items()) == sorted(want.items()) and list(got.values()) == sorted(got.values(), reverse=True)
+        assert all(type(v) is int for v in got.values())
+    assert _counts(pd.Series([], dtype=object)) == {}

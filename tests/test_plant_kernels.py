@@ -250,6 +250,7 @@ def test_navigation_kernel_equals_the_reference(x0, x1, psi, north, east, alt, u
     assert (fast.psi_rad, fast.north_ft, fast.east_ft, fast.altitude_ft) == \
         (ref.psi_rad, ref.north_ft, ref.east_ft, ref.altitude_ft)
     assert navigation_kernel.trajectory(fast, x1, 750.0) == ref.trajectory(x1, 750.0)
+    assert navigation_kernel.trajectory_values(fast, x1, 750.0) == dataclasses.astuple(ref.trajectory(x1, 750.0))
 
 
 @pytest.mark.parametrize("generator", ["fgwinds", "numpy"])
@@ -300,7 +301,8 @@ def test_truth_plant_state_fields_by_name(trim, derivatives_for):
     plant.t_s = 0.125
     tr = Trajectory(psi_stab_rad=21.0, gamma_rad=22.0, tas_fps=23.0, north_ft=24.0, east_ft=25.0,
                     altitude_ft=26.0, latitude_deg=27.0, longitude_deg=28.0)
-    s = plant._plant_state(1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0, (8.0, 9.0, 10.0), (11.0, 12.0, 13.0), 14.0, tr)
+    s = plant._plant_state(1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0, (8.0, 9.0, 10.0), (11.0, 12.0, 13.0), 14.0,
+                           dataclasses.astuple(tr))
     assert (s.t_s, s.p_stab_rad_s, s.q_stab_rad_s, s.r_stab_rad_s, s.alpha_stab_rad, s.beta_rad) == \
         (0.125, 1.0, 2.0, 3.0, 4.0, 5.0)
     assert (s.theta_stab_rad, s.phi_stab_rad) == (6.0, 7.0)
