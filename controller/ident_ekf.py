@@ -50,6 +50,17 @@ Relative, so that it sees a failure in still air (innovations ~0) as in turbulen
 channel's measurements is raised, the channel's parameter covariance is reset to the prior's (the mean
 kept), at most once per ``detector_holdoff_s``. Chosen by measurement (study/detectors.py, docs/identification.md)
 over the squared-innovation EWMA, which missed every total rudder loss in light turbulence.
+
+A repeat alarm (a channel already reset once) acts only if the same CUSUM with the baseline floored at
+``repeat_alarm_floor`` (1: the filter's own predicted innovation variance) is raised too. In still air the
+baseline sits at ``detector_floor`` (the innovations are the reduced model's mismatch, well inside the
+filter's own sd), which lets the first failure be seen at all; once the failure is seen and the parameters
+re-opened, an excursion within the filter's own sd is no evidence of a second change. Measured (JSBSim, half
+elevator at 1 s, still air, study/detector_trace.py): the failure's alarm at 1.01 s was one innovation of
+-5.7 sd; 1.2 s later, at the alpha pulse's end, the pitch-rate innovation ran -0.5 .. -1.5 sd for 8 steps over
+a baseline of 0.31 and the CUSUM crossed its threshold (a second, false reset at 2.22 s that discarded the
+pitch rows' learning); against the filter's sd the same run sums to 1.5 of the 6 needed. In turbulence the
+baseline is about 1 and the two statistics agree.
 """
 
 from __future__ import annotations
@@ -190,13 +201,14 @@ class FilterErrorIdentifier:
         self._last = None
         self._nu = np.zeros(5)
         self._channel_of = np.array([0, 0, 0, 1, 1])
-        self._short, self._base, self._up, self._down = (np.zeros(5) for _ in range(4))
+        self._short, self._base, self._up, self._down, self._up1, self._down1 = (np.zeros(5) for _ in range(6))
         self._base_n = np.zeros(2)
         cfg = self.cfg
         self._monitor_c = np.array([1.0 / cfg.detector_window_steps, 1.0 / cfg.baseline_window_steps, cfg.detector_floor,
                                     cfg.cusum_drift, cfg.cusum_threshold, cfg.detector_warmup_s, cfg.detector_window_steps,
                                     1.0 if cfg.adapt_turbulence else 0.0, cfg.turbulence_window_steps,
-                                    cfg.turbulence_scale_bounds[0] ** 2, cfg.turbulence_scale_bounds[1] ** 2])
+                                    cfg.turbulence_scale_bounds[0] ** 2, cfg.turbulence_scale_bounds[1] ** 2,
+                                    cfg.repeat_alarm_floor])
         self.turbulence_scale = 1.0
         for flt in self.filters.values():
             flt.gust_scale = 1.0
@@ -234,21 +246,31 @@ class FilterErrorIdentifier:
             lat.forget()
             pit.forget()
             self._estimate = None  # the snapshot is refreshed at this rate, as the least squares' solve
-        # the change detector and the turbulence adaptation (compiled: ident_kernel.monitor; see the module
-        # docstring): turbulence intensity by covariance matching on the angle measurements' innovations (beta,
-        # alpha: gust-dominated, barely moved by a surface failure), frozen while a measurement is raised
-        nu = self._nu
-        nu[:3] = nu_l
-        nu[3:] = nu_p
         self.residual = {"lateral": nu_l, "pitch": nu_p}
-        scale, fired_lat, fired_pit = ident_kernel.monitor(nu, self._channel_of, self._short, self._base, self._up,
-                                                           self._down, self._base_n, t_s, self._monitor_c,
-                                                           self.turbulence_scale)
+        self._nu[:3] = nu_l
+        self._nu[3:] = nu_p
+        self._detect(t_s)
+
+    def _detect(self, t_s: float) -> None:
+        """The change detector and the turbulence adaptation on this step's normalized innovations ``self._nu``
+        (compiled: ident_kernel.monitor; see the module docstring): turbulence intensity by covariance matching
+        on the angle measurements' innovations (beta, alpha: gust-dominated, barely moved by a surface
+        failure), frozen while a measurement is raised; a channel whose alarm acts has its parameters reset."""
+        lat, pit = self.filters["lateral"], self.filters["pitch"]
+        scale, fired_lat, fired_pit, conf_lat, conf_pit = ident_kernel.monitor(
+            self._nu, self._channel_of, self._short, self._base, self._up, self._down, self._up1, self._down1,
+            self._base_n, t_s, self._monitor_c, self.turbulence_scale)
         self.turbulence_scale = lat.gust_scale = pit.gust_scale = scale
-        for ch, fired, idx in (("lateral", fired_lat, slice(0, 3)), ("pitch", fired_pit, slice(3, 5))):
-            if fired and t_s - self._last_reset_s[ch] >= self.cfg.detector_holdoff_s:
+        for ch, fired, confirmed, idx in (("lateral", fired_lat, conf_lat, slice(0, 3)),
+                                          ("pitch", fired_pit, conf_pit, slice(3, 5))):
+            # a channel's repeat alarm acts only if it also stands against the filter's own innovation sd
+            # (repeat_alarm_floor; the module docstring)
+            if (fired and t_s - self._last_reset_s[ch] >= self.cfg.detector_holdoff_s
+                    and (confirmed or ch not in self._steps_at_reset)):
                 self.filters[ch].reset_parameters()
                 self._short[idx] = 0.0
+                self._up1[idx] = 0.0
+                self._down1[idx] = 0.0
                 self._last_reset_s[ch] = t_s
                 self._steps_at_reset[ch] = self.steps
                 self.resets += 1

@@ -162,14 +162,18 @@ def _forget(x, P, nx, lam, prior_info, prior_info_theta0):
 
 
 @njit(cache=True)
-def _monitor(nu, channel_of, short, base, up, down, base_n, t_s, c, scale):
+def _monitor(nu, channel_of, short, base, up, down, up1, down1, base_n, t_s, c, scale):
     """The change detector and the turbulence adaptation of FilterErrorIdentifier.observe (its docstring and
     controller.ident_ekf's), one step: nu (5,) the normalized innovations (P, R, beta, Q, alpha), channel_of
-    (5,) 0 lateral / 1 pitch; short, base, up, down (5,) and base_n (2,) updated in place; c = (gain, slow,
-    floor, drift, threshold, warm-up s, armed after n, adapt 0/1, turbulence window, scale min, scale max).
-    Returns (the new turbulence scale, lateral raised, pitch raised)."""
+    (5,) 0 lateral / 1 pitch; short, base, up, down, up1, down1 (5,) and base_n (2,) updated in place; c = (gain,
+    slow, floor, drift, threshold, warm-up s, armed after n, adapt 0/1, turbulence window, scale min, scale max,
+    repeat floor). up1, down1: the same CUSUM over the baseline floored at the repeat floor (the filter's own
+    innovation variance, 1: what a repeat alarm must also show), reset by the caller when an alarm acts.
+    Returns (the new turbulence scale, lateral raised, pitch raised, lateral's repeat statistic raised too,
+    pitch's)."""
     gain, slow, floor, drift, thresh, warm, arm_n, adapt, tw, smin, smax = (c[0], c[1], c[2], c[3], c[4], c[5],
                                                                           c[6], c[7], c[8], c[9], c[10])
+    floor1 = max(floor, c[11])
     m = nu.size
     held = False  # a measurement raised: the turbulence adaptation waits
     for i in range(m):
@@ -181,10 +185,12 @@ def _monitor(nu, channel_of, short, base, up, down, base_n, t_s, c, scale):
     for i in range(m):
         short[i] += (nu[i] * nu[i] - short[i]) * gain
     fired = np.zeros(2, dtype=np.bool_)
+    confirmed = np.zeros(2, dtype=np.bool_)
     if t_s < warm:
-        return scale, False, False
+        return scale, False, False, False, False
     for ch in range(2):
         raised = False
+        raised1 = False
         for i in range(m):
             if channel_of[i] != ch:
                 continue
@@ -193,19 +199,25 @@ def _monitor(nu, channel_of, short, base, up, down, base_n, t_s, c, scale):
             down[i] = max(0.0, down[i] - z - drift)
             if up[i] > thresh or down[i] > thresh:
                 raised = True
+            z1 = nu[i] / math.sqrt(max(base[i], floor1))
+            up1[i] = max(0.0, up1[i] + z1 - drift)
+            down1[i] = max(0.0, down1[i] - z1 - drift)
+            if up1[i] > thresh or down1[i] > thresh:
+                raised1 = True
         if raised and base_n[ch] >= arm_n:
             for i in range(m):
                 if channel_of[i] == ch:
                     up[i] = 0.0
                     down[i] = 0.0
             fired[ch] = True
+            confirmed[ch] = raised1
         else:  # the baseline: a running mean, then an EWMA; frozen while raised
             base_n[ch] += 1
             g = max(1.0 / base_n[ch], slow)
             for i in range(m):
                 if channel_of[i] == ch:
                     base[i] += (nu[i] * nu[i] - base[i]) * g
-    return scale, fired[0], fired[1]
+    return scale, fired[0], fired[1], confirmed[0], confirmed[1]
 
 
 @njit(cache=True)
@@ -266,7 +278,7 @@ def warm_up() -> None:
               1.0, 0.01, np.zeros(m))
         _forget(x, P, nx, 0.99, np.eye(n - nx), np.zeros(n - nx))
     _monitor(np.zeros(5), np.array([0, 0, 0, 1, 1]), np.zeros(5), np.zeros(5), np.zeros(5), np.zeros(5),
-             np.zeros(2), 0.0, np.ones(11), 1.0)
+             np.zeros(5), np.zeros(5), np.zeros(2), 0.0, np.ones(12), 1.0)
     one = np.array([0])
     _gather(np.zeros(17), np.zeros(8), np.eye(23), np.eye(12), one, one, np.ones(1), one, one,
             np.tile(np.eye(5), (5, 1, 1)), np.zeros(5), math.log(2.0))

@@ -43,7 +43,9 @@ class FilterErrorSettings:
     cusum_drift, cusum_threshold (-), detector_floor (-), baseline_window_steps (steps), detector_holdoff_s,
         detector_warmup_s (s): the change detector, a two-sided CUSUM of each measurement's normalized innovation
         over its own baseline sd (controller.ident_ekf); detector_window_steps: the short EWMA of nu^2 that
-        freezes the turbulence adaptation.
+        freezes the turbulence adaptation. repeat_alarm_floor (-): a channel's second and later alarms act only
+        if the CUSUM over the baseline floored at this (1: the filter's own innovation variance) is raised too
+        (controller.ident_ekf; at most detector_floor: every alarm acts, the behaviour before).
     """
 
     turbulence_sigma_fps: float = 6.0
@@ -65,6 +67,7 @@ class FilterErrorSettings:
     baseline_window_steps: int = 200
     detector_holdoff_s: float = 1.0
     detector_warmup_s: float = 0.5
+    repeat_alarm_floor: float = 1.0
 
     def __post_init__(self):
         if self.turbulence_sigma_fps < 0 or self.scale_length_ft <= 0 or self.span_ft <= 0:
@@ -73,6 +76,8 @@ class FilterErrorSettings:
             raise ValueError("sensor_sd and accel_sd must be > 0")
         if self.detector_window_steps < 1:
             raise ValueError("detector_window_steps must be >= 1")
+        if not self.repeat_alarm_floor >= 0.0:
+            raise ValueError(f"repeat_alarm_floor must be >= 0, got {self.repeat_alarm_floor!r}")
 
 
 #: row -> identified parameters; "b_*" are intercepts (never fed to the law)

@@ -425,3 +425,71 @@ def test_guard_set_copy_is_dataclasses_replace(derivatives):
     assert derivatives.c_n_dr != got.c_n_dr  # the start is not changed
     with pytest.raises(dataclasses.FrozenInstanceError):
         got.c_n_dr = 1.0
+
+
+#: the pitch channel's normalized innovations (Q, alpha), 0.01-2.30 s, of the JSBSim half elevator at 1 s in still air
+#: (elevator50-identified-clean-filter_error-s0, flown on 4636746 and traced by study/detector_trace.py; 2 decimals)
+JSBSIM_HALF_ELEVATOR_NU_Q = """
+-0.06 0.03 0.05 0.06 0.06 0.05 0.05 0.05 0.05 0.06 0.07 0.07 0.24 0.40 0.37 0.28 0.17 0.11 0.02 -0.08 -0.14
+-0.19 -0.23 -0.25 -0.27 -0.30 -0.32 -0.34 -0.36 -0.39 -0.41 -0.43 -0.45 -0.47 -0.49 -0.51 -0.53 -0.55 -0.57
+-0.59 -0.60 -0.61 -0.62 -0.63 -0.64 -0.65 -0.65 -0.66 -0.66 -0.66 -0.67 -0.67 -0.67 -0.67 -0.66 -0.66 -0.65
+-0.65 -0.64 -0.63 -0.64 -0.63 -0.63 -0.62 -0.61 -0.61 -0.60 -0.59 -0.58 -0.58 -0.58 -0.58 -0.58 -0.58 -0.57
+-0.57 -0.56 -0.56 -0.56 -0.56 -0.57 -0.57 -0.58 -0.58 -0.58 -0.58 -0.58 -0.58 -0.59 -0.59 -0.60 -0.61 -0.62
+-0.63 -0.63 -0.64 -0.64 -0.65 -0.65 -0.66 -5.69 -1.41 1.87 1.78 1.37 0.79 0.22 -0.21 -0.47 -0.62 -0.66 -0.66
+-0.63 -0.59 -0.49 -0.45 -0.45 -0.45 -0.44 -0.42 -0.39 -0.35 -0.32 -0.30 -0.39 -0.46 -0.48 -0.46 -0.41 -0.31
+-0.14 -0.03 0.03 0.06 -0.08 -0.06 -0.02 0.00 0.01 0.00 -0.01 -0.04 -0.06 -0.09 -0.09 -0.13 -0.17 -0.20 -0.18
+-0.14 -0.08 -0.01 0.06 0.13 0.20 0.27 0.33 0.39 0.45 0.50 0.54 0.58 0.61 0.64 0.71 0.72 0.73 0.74 0.75 0.75 0.75
+0.75 0.74 0.74 0.74 0.73 0.71 0.70 0.69 0.67 0.65 0.62 0.60 0.57 0.48 0.48 0.47 0.46 0.44 0.42 0.40 0.37 0.34
+0.31 0.21 0.20 0.20 0.19 0.17 0.16 0.26 0.32 0.35 0.35 0.34 0.30 0.24 0.17 0.09 0.00 -0.09 -0.19 -0.29 -0.40
+-0.52 -0.64 -0.80 -1.02 -1.19 -1.32 -1.44 -1.53 -0.29 0.45 0.47 0.45 0.40 0.33 0.24 0.15"""
+JSBSIM_HALF_ELEVATOR_NU_ALPHA = """
+0.00 0.00 0.00 0.00 -0.01 -0.01 -0.01 -0.01 -0.01 -0.01 -0.02 -0.02 -0.02 -0.02 -0.02 -0.02 -0.02 -0.01 -0.01
+-0.01 -0.01 0.00 0.00 0.00 0.00 0.00 0.00 0.00 0.00 -0.01 -0.01 -0.02 -0.03 -0.03 -0.04 -0.06 -0.07 -0.08 -0.10
+-0.11 -0.12 -0.14 -0.16 -0.18 -0.19 -0.21 -0.23 -0.25 -0.26 -0.28 -0.29 -0.31 -0.32 -0.34 -0.35 -0.36 -0.37
+-0.38 -0.39 -0.40 -0.41 -0.42 -0.42 -0.43 -0.43 -0.43 -0.44 -0.44 -0.44 -0.44 -0.44 -0.44 -0.44 -0.44 -0.44
+-0.43 -0.43 -0.43 -0.42 -0.42 -0.42 -0.41 -0.41 -0.40 -0.40 -0.39 -0.39 -0.38 -0.38 -0.37 -0.37 -0.36 -0.36
+-0.35 -0.35 -0.34 -0.33 -0.33 -0.32 -0.32 -0.31 -0.18 -0.13 -0.06 0.02 0.08 0.11 0.10 0.08 0.06 0.06 0.06 0.06
+0.07 0.08 0.09 0.10 0.11 0.12 0.13 0.13 0.14 0.15 0.15 0.15 0.16 0.17 0.18 0.20 0.20 0.21 0.21 0.21 0.21 0.21
+0.22 0.22 0.23 0.23 0.23 0.23 0.23 0.23 0.23 0.23 0.23 0.23 0.23 0.23 0.23 0.22 0.21 0.20 0.19 0.19 0.18 0.17
+0.16 0.15 0.14 0.13 0.12 0.11 0.10 0.09 0.08 0.08 0.07 0.06 0.06 0.05 0.05 0.04 0.04 0.04 0.03 0.03 0.03 0.03
+0.03 0.03 0.03 0.03 0.03 0.03 0.03 0.04 0.04 0.04 0.04 0.05 0.05 0.05 0.06 0.06 0.07 0.07 0.08 0.08 0.08 0.09
+0.09 0.09 0.08 0.08 0.08 0.08 0.08 0.08 0.08 0.09 0.08 0.08 0.08 0.08 0.07 0.07 0.07 0.06 0.06 0.05 0.05 0.03
+-0.03 -0.04 -0.04 -0.04 -0.03 -0.03 -0.03"""
+
+
+def _replay_detector(derivatives, pitch_nu, repeat_alarm_floor):
+    """FilterErrorIdentifier's change detector (_detect) on given pitch innovations, the lateral ones 0, one per
+    control step from t = 0.01 s; returns its resets (t_s, channel)."""
+    from controller.ident_settings import FilterErrorSettings
+    est = FilterErrorIdentifier(derivatives, DT_S, IdentificationSettings(
+        ekf=FilterErrorSettings(repeat_alarm_floor=repeat_alarm_floor)))
+    for flt in est.filters.values():
+        flt.start(np.zeros(len(flt.meas_sd)))
+    for k, (nu_q, nu_alpha) in enumerate(pitch_nu):
+        est._nu[:] = (0.0, 0.0, 0.0, nu_q, nu_alpha)
+        est.steps += 1
+        est._detect(round(DT_S * (k + 1), 2))
+    return est.reset_times_s
+
+
+def test_detector_repeat_alarm_needs_innovations_beyond_the_filters_own_sd(derivatives):
+    """The JSBSim half elevator's measured innovations: the failure's alarm at 1.01 s (one innovation of -5.7 sd)
+    resets the pitch parameters; the pulse's end at 2.15-2.22 s (-0.5 .. -1.5 sd for 8 steps, the baseline at
+    its 0.3 floor) raised the CUSUM again and, before repeat_alarm_floor (0 here: every alarm acts), reset them a
+    second, false time at 2.22 s, as in flight. With the floor 1 (the default) the repeat alarm does not stand
+    against the filter's own sd: one reset. A genuine second change later (a -5.7 sd innovation, then -2 sd
+    persisting) still resets, within 0.05 s."""
+    nu = list(zip(map(float, JSBSIM_HALF_ELEVATOR_NU_Q.split()), map(float, JSBSIM_HALF_ELEVATOR_NU_ALPHA.split())))
+    assert len(nu) == 230
+    assert _replay_detector(derivatives, nu, 0.0) == [(1.01, "pitch"), (2.22, "pitch")]
+    assert _replay_detector(derivatives, nu, 1.0) == [(1.01, "pitch")]
+    second = nu + [nu[-1]] * 100 + [(-5.69, -0.3)] + [(-2.0, -0.3)] * 10  # the change at 3.31 s
+    resets = _replay_detector(derivatives, second, 1.0)
+    assert len(resets) == 2 and resets[0] == (1.01, "pitch") and 3.31 <= resets[1][0] <= 3.36, resets
+
+
+def test_repeat_alarm_floor_rejects_bad_values():
+    from controller.ident_settings import FilterErrorSettings
+    for bad in (-0.1, float("nan")):
+        with pytest.raises(ValueError, match="repeat_alarm_floor must be >= 0"):
+            FilterErrorSettings(repeat_alarm_floor=bad)
