@@ -132,12 +132,11 @@ class RecedingHorizonController:
         if self._compiled:
             law_kernel.warm_up()
         # frozen_time_gains in one compiled call but with the DARE terminal cost (built in Python): the kernel's
-        # law data per roll_stick (HorizonLQ.first_move_gains's stage weights, no terminal cost, zero reference)
+        # law data per roll_stick (HorizonLQ.first_move_gains's stage weights, no terminal weight, the horizon)
         self._gains_data = None
         self._gains_packed: tuple = (None, None)  # (set, design_kernel.pack(set)) of the set last designed on
         if settings.terminal_cost == "none":
-            zeros = np.zeros((n, 3))
-            self._gains_data = {rs: (self.lq.stage_w[rs], *self.lq._no_terminal, zeros) for rs in (True, False)}
+            self._gains_data = {rs: (self.lq.stage_w[rs], self.lq._no_terminal[0], n) for rs in (True, False)}
             modes_kernel.warm_up()
         self._start(None, PilotCommand(0.0, 0.0, 0.0))
 

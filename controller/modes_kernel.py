@@ -38,7 +38,7 @@ from controller.design_kernel import (G_U, KINK, L_BETA, L_DA, L_DR, L_P, L_PQ, 
                                       N_R, Y_BETA, Y_DR, Y_P, Y_R, Z_ALPHA, Z_DE, Z_INTERCEPT, Z_Q)
 from controller.matrix_kernels import expm
 from controller.numpy_lapack import AVAILABLE, clog, eig, inverse_complex, inverse_real
-from controller.riccati import horizon_riccati
+from controller.ident_check import _first_gain
 
 N_FAST, N_ACT, N_XI, N_Z = 5, 3, 8, 3
 N_LOOP = N_XI + N_Z
@@ -315,13 +315,13 @@ plant_row_checked = interruptible(plant_row)
 
 
 @njit(cache=True)
-def law_gains(k, p, q, r, alpha, beta, theta, phi, tau, dt, w, p_term, x_ss, ref):
-    """K_0 (3 x 11) of the horizon LQ designed on the packed set k at X1 = (p, q, r, alpha, beta), theta,
-    phi with the Python reference's design model (reference_model): controller.lq.HorizonLQ.first_move_gains
-    (zero state, integrators and reference; w the stage weights, p_term and x_ss the terminal terms, ref (N, 3)
-    zeros), in one call."""
+def law_gains(k, p, q, r, alpha, beta, theta, phi, tau, dt, w, p_term, n_steps):
+    """K_0 (3 x 11) of the horizon LQ over n_steps stages designed on the packed set k at X1 = (p, q, r, alpha,
+    beta), theta, phi with the Python reference's design model (reference_model), in one call: what
+    controller.lq.HorizonLQ.first_move_gains returns (w the stage weights, p_term the terminal weight), by
+    controller.ident_check._first_gain (the quadratic half of horizon_riccati's recursion: the same bits)."""
     a, b, c, ad, bd, cd = reference_model(k, p, q, r, alpha, beta, theta, phi, tau, dt)
-    return horizon_riccati(ad, bd, cd, a, b, c, np.zeros(N_XI), np.zeros(N_Z), ref, w, dt, p_term, x_ss, tau)[6]
+    return _first_gain(ad, bd, cd, a, b, c, w, dt, p_term, n_steps)
 
 
 law_gains_checked = interruptible(law_gains)
@@ -339,8 +339,7 @@ def warm_up() -> None:
     k[KINK] = k[M_ALPHA_BEYOND] = np.nan
     tau = np.full(N_ACT, 0.05)
     w = np.ones(14)
-    k0 = law_gains(k, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, tau, 0.01, w, np.zeros((N_LOOP, N_LOOP)),
-                   np.zeros((N_LOOP, 4)), np.zeros((2, 3)))
+    k0 = law_gains(k, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, tau, 0.01, w, np.zeros((N_LOOP, N_LOOP)), 2)
     if AVAILABLE:
         plant_row(np.ascontiguousarray(k0[:, :N_XI]), np.ascontiguousarray(k0[:, N_XI:]), k, 0.0, 0.0, 0.0, 0.0, 0.0,
                   0.0, 0.0, tau, 0.01, np.array([0, 3, 4]))
