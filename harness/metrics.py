@@ -337,10 +337,21 @@ def _counts(column: pd.Series) -> dict[str, int]:
 
 def timing_summary(ms) -> dict:
     """{"median", "p95", "max"} of one timing column (ms), NaN skipped (a stage the law does not time),
-    NaN when nothing is left: pandas' Series.median, quantile(0.95) (linear) and max, with numpy
-    (~1.5 ms less per column; tests/test_record.py)."""
+    NaN when nothing is left: pandas' Series.median, quantile(0.95) (linear) and max. From one sort,
+    with numpy's own arithmetic (np.median: the middle value or the mean of the two, (a + b) / 2;
+    np.quantile "linear": index (n - 1) q, then a + (b - a) g, or b - (b - a)(1 - g) when g >= 0.5),
+    ~0.1 ms a column less than calling them (tests/test_record.py: equal to pandas, NaN columns too)."""
     x = np.asarray(ms, dtype=float)
-    x = x[~np.isnan(x)]
-    if x.size == 0:
+    x = np.sort(x[~np.isnan(x)]).tolist()
+    n = len(x)
+    if n == 0:
         return {"median": math.nan, "p95": math.nan, "max": math.nan}
-    return {"median": float(np.median(x)), "p95": float(np.quantile(x, 0.95)), "max": float(x.max())}
+    median = x[n // 2] if n % 2 else (x[n // 2 - 1] + x[n // 2]) / 2
+    at = (n - 1) * 0.95
+    if at >= n - 1:
+        p95 = x[-1]
+    else:
+        lo = math.floor(at)
+        a, b, g = x[lo], x[lo + 1], at - lo
+        p95 = b - (b - a) * (1 - g) if g >= 0.5 else a + (b - a) * g
+    return {"median": median, "p95": p95, "max": x[-1]}

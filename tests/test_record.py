@@ -56,9 +56,10 @@ def test_run_json_holds_the_scenario_and_its_digest_from_one_asdict():
 def test_the_timing_summary_is_pandas_median_quantile_and_max():
     from harness.metrics import timing_summary
     rng = np.random.default_rng(7)
-    for n in (1, 2, 5, 500, 501):
+    for n in (1, 2, 3, 5, 20, 21, 100, 500, 501, 1000):
         for column in (rng.lognormal(-1.0, 0.8, n), np.round(rng.lognormal(-1.0, 0.8, n), 4),
-                       np.where(rng.random(n) < 0.3, np.nan, rng.random(n)), np.full(n, 0.25)):
+                       np.where(rng.random(n) < 0.3, np.nan, rng.random(n)), np.full(n, 0.25),
+                       rng.lognormal(-1.0, 0.8, n) * 10.0 ** rng.integers(-3, 4, n)):
             s = pd.Series(column)
             want = {"median": float(s.median()), "p95": float(s.quantile(0.95)), "max": float(s.max())}
             got = timing_summary(column)
