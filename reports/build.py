@@ -35,7 +35,7 @@ from reports import figures, front, pool, sections, verdicts
 from reports.cases import ABLATION_SUFFIX, GROUP_ORDER, PLANT_ORDER, assign_cases, plant_key, sc_limiter_off
 from reports.document import Document, Section
 from reports.provenance import provenance_section
-from reports.render import render_document
+from reports.render import prepare_pdf, render_document
 from reports.runs import HISTORY_COLUMNS, MODES_COLUMNS, ReportInputError, flatten, load_run, settings_of
 from reports.scenario_page import ablation_section, scenario_pages, scenario_runs
 
@@ -78,11 +78,13 @@ def draw_scenario(runs: list[dict], plants: list[str]) -> list:
     return _draw({"runs": runs, "plants": plants, "by_name": {name: cases}}, ("scenario", name))
 
 
-def build_document(runs: list[dict], generated: str, workers: int = 1, drawn: dict | None = None) -> Document:
+def build_document(runs: list[dict], generated: str, workers: int = 1, drawn: dict | None = None,
+                   meanwhile=None) -> Document:
     """The report as a Document; its figures (the slow part) drawn by ``workers`` processes
     (reports.pool: the same bytes whatever the count). ``drawn``: scenario name -> (its run folders,
     its figures) drawn already (reports.early); used where the folders are exactly this report's
-    runs of that scenario, in order."""
+    runs of that scenario, in order. ``meanwhile``: called (no argument) in this process while the
+    workers draw (after them without workers)."""
     cases = assign_cases(runs)
     plants = sorted({r["plant"] for r in runs}, key=plant_key)
     cases = _in_order(cases)
@@ -98,7 +100,8 @@ def build_document(runs: list[dict], generated: str, workers: int = 1, drawn: di
     gc.collect()  # the loaded runs (~130,000 objects) out of the collector's way while the figures are drawn:
     gc.freeze()  # each figure's collections (and the forked workers', which inherit the heap) skip them (~9 % CPU)
     try:
-        drawn = dict(zip(keys, pool.run_ordered(_draw, keys, state, workers, cost=lambda k: _draw_cost(state, k))))
+        drawn = dict(zip(keys, pool.run_ordered(_draw, keys, state, workers, cost=lambda k: _draw_cost(state, k),
+                                                meanwhile=meanwhile and (lambda finished: meanwhile()))))
     finally:
         gc.unfreeze()
     drawn.update(ready)
@@ -148,5 +151,7 @@ def build_report(run_dirs: list[Path], out_dir: Path, generated: str | None = No
     workers = pool.default_workers() if workers is None else workers
     ahead = f"; {len(early.figures)} scenarios drawn while the runs flew" if early and early.figures else ""
     say(f"drawing the figures ({workers} worker process{'es' if workers > 1 else ''}{ahead})")
-    doc = build_document(runs, generated, workers, early.figures if early else None)
+    # the PDF's libraries loaded while the figures are drawn (~1 s of imports off the PDF's start)
+    doc = build_document(runs, generated, workers, early.figures if early else None,
+                         meanwhile=prepare_pdf if pdf else None)
     return render_document(doc, Path(out_dir), "report", workers, pdf=pdf, progress=say)

@@ -113,6 +113,17 @@ def render_html(doc: Document, for_print: bool = False) -> str:
     return env.get_template("document.html").render(doc=doc, toc=toc, for_print=for_print)
 
 
+def prepare_pdf() -> None:
+    """Import what write_pdf uses (WeasyPrint, pypdf: ~0.5 s of CPU, ~1 s of wall time), e.g. while the
+    figures are drawn; nothing if WeasyPrint cannot load (write_pdf then says why)."""
+    try:
+        import pypdf  # noqa: F401
+        import weasyprint  # noqa: F401
+        from weasyprint.images import RasterImage  # noqa: F401
+    except (ImportError, OSError):
+        pass
+
+
 def write_pdf(html: str, pdf_path: Path, base_dir: Path, workers: int = 1) -> Path | None:
     """The HTML laid out by WeasyPrint; None (and the reason on stderr) if WeasyPrint cannot load.
     ``workers`` > 1: laid out in pieces by that many processes and joined (reports.pdf_parts: the same

@@ -148,3 +148,21 @@ def test_figures_drawn_while_validate_flies_are_the_report_s_own(short_runs, mon
     other = {"alpha-pulse": ((short_runs[2],), drawn.figures["alpha-pulse"][1])}
     with pytest.raises(AssertionError, match="drawn again"):
         build_document([load_run(d) for d in short_runs], "TEST", workers=1, drawn=other)
+
+
+def test_the_pdf_s_libraries_load_while_the_figures_are_drawn(short_runs, tmp_path, monkeypatch):
+    from reports import build
+    seen = []
+    real = pool.run_ordered
+
+    def run_ordered(fn, keys, state, workers, cost=None, meanwhile=None):
+        def watched(finished):
+            seen.append(("meanwhile", finished()))  # False: the figure workers still at work
+            meanwhile(finished)
+        return real(fn, keys, state, workers, cost=cost, meanwhile=watched if meanwhile else None)
+    monkeypatch.setattr(pool, "run_ordered", run_ordered)
+    monkeypatch.setattr(build, "prepare_pdf", lambda: seen.append("prepare_pdf"))
+    build.build_report(short_runs[:2], tmp_path / "html", generated="T", workers=2, pdf=False)
+    assert seen == []  # no PDF: nothing loaded for it
+    build.build_report(short_runs[:2], tmp_path / "pdf", generated="T", workers=2, pdf=True)
+    assert seen[:2] == [("meanwhile", False), "prepare_pdf"]
