@@ -40,6 +40,7 @@ class JSBSimPlant:
         self._surface_nodes = jsbsim_fdm.property_nodes(self.fdm, jsbsim_fdm.SURFACE_PROPERTIES)
         self._state_nodes = jsbsim_fdm.property_nodes(self.fdm, jsbsim_fdm.STATE_PROPERTIES)
         self._state_getters = [node.get_double_value for node in self._state_nodes]
+        self._surface_setters = [node.set_double_value for node in self._surface_nodes]
         self.actuators = Actuators(self.actuator_settings)
         self.trim: Trim | None = None
         self.t_s = 0.0
@@ -79,7 +80,7 @@ class JSBSimPlant:
         self.actuators.set_command(command.as_tuple())
         n = max(1, int(round(duration_s / self.dt_s)))
         _, ends = self.actuators.run(self.dt_s, n)  # every sub-step's deflections, one compiled call
-        set_de, set_da, set_dr = (node.set_double_value for node in self._surface_nodes)
+        set_de, set_da, set_dr = self._surface_setters
         run, dt_s, gusts, t_s = self.fdm.run, self.dt_s, self.pending_gusts, self.t_s
         for de, da, dr in ends.tolist():
             if gusts and t_s + 1e-9 >= gusts[0].t_s:
