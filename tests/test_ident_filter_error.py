@@ -493,3 +493,77 @@ def test_repeat_alarm_floor_rejects_bad_values():
     for bad in (-0.1, float("nan")):
         with pytest.raises(ValueError, match="repeat_alarm_floor must be >= 0"):
             FilterErrorSettings(repeat_alarm_floor=bad)
+
+
+def _step_by_step_check(guard, cand, state, roll_stick):
+    """The guard's closed-loop check through the law's Python path (its reason string as the guard words it)."""
+    from controller import design_kernel, ident_check
+    from controller.analysis import first_move_gains
+    from controller.model_guard import _TRACKED
+    s = guard.ctl_settings
+    x, th, ph = state.fast_state, state.theta_stab_rad, state.phi_stab_rad
+    lin, model = design_kernel.design_model_at(design_kernel.pack(cand), x, th, ph, guard._tau_s, s.dt_s)
+    f, fz = first_move_gains(guard.lq, model, lin, roll_stick)
+    _, old = design_kernel.design_model_at(design_kernel.pack(guard.accepted_set), x, th, ph, guard._tau_s, s.dt_s)
+    radii = ident_check.loop_radii(model.ad, model.bd, old.ad, old.bd, f, fz, _TRACKED, s.dt_s)
+    for label, radius in zip(("own model", "last accepted model"), radii):
+        if radius > guard._radius_bound:
+            return (f"closed loop: unstable around its {label} (spectral radius {radius:.6f}, "
+                    f"max Re s {math.log(radius) / s.dt_s:.4f} 1/s)")
+    return ""
+
+
+def test_guard_offer_decides_as_its_candidate_and_closed_loop_check(derivatives, trim, derivatives_for):
+    """offer() (the rules on the values, the packed candidate, the near-check on the fed values, the compiled
+    check) takes exactly the decisions of the composition it replaced: candidate() (rules + DerivativeSet), the
+    near-check on the sets, then the closed-loop check step by step (design_model_at, analysis.first_move_gains,
+    loop_radii), for one channel at a time. 60 random offers, from near the last accepted set to
+    implausible, wrong-signed and destabilizing ones, at three states: every outcome occurs."""
+    from controller.ident_settings import CHANNEL_DERIVATIVES, DERIVATIVES
+    from controller.lq import HorizonLQ
+    from controller.model_guard import IdentifiedModel
+    from controller.settings import ControllerSettings
+    s = ControllerSettings(failure_knowledge="identified")
+    lq = HorizonLQ(s)
+    fast, ref = IdentifiedModel(derivatives, lq, s), IdentifiedModel(derivatives, lq, s)
+    plant = TruthModelPlant(derivatives_for)
+    states = [plant.reset(trim)]
+    for _ in range(2):
+        for _ in range(40):
+            states.append(plant.step(SurfaceCommand(*(np.array(states[-1].surfaces_rad) + 0.01)), DT_S))
+    rng = np.random.default_rng(21)
+    frac = ref.cfg.skip_check_fraction
+    outcomes = set()
+    for k in range(60):
+        ch = ("lateral", "pitch")[k % 2]
+        state = states[(k // 2) % len(states)]
+        spread = (0.005, 0.2, 1.0, 3.0)[k % 4]
+        base = ref.accepted_set
+        values = {n: getattr(base, n) * (1.0 + spread * rng.normal()) for n in DERIVATIVES}
+        if k % 5 == 4:  # the surfaces' powers nearly gone: the law's gains x30, unstable around the last set
+            values.update({n: 0.03 * getattr(derivatives, n) for n in ("c_m_de", "c_z_de", "c_l_da", "c_n_da",
+                                                                         "c_l_dr", "c_n_dr", "c_y_dr")})
+        sd = {n: 0.05 * abs(getattr(derivatives, n)) + 1e-3 for n in DERIVATIVES}
+        excited = {n: float(rng.uniform(0.5, 1.0)) for n in DERIVATIVES}
+        roll_stick = bool(k % 3)
+        got = fast.offer(values, sd, state, roll_stick, (ch,), excited)
+        # the composition before: candidate(), the near-check on the sets, closed_loop_check()
+        cand, want = ref.candidate(values, sd, ch, excited=excited)
+        kind = "rules"
+        if cand is not None:
+            near = all(abs(getattr(cand, n) - getattr(ref.checked_set, n)) <= frac * ref._scale[n]
+                       for n in CHANNEL_DERIVATIVES[ch])
+            why = "" if near else _step_by_step_check(ref, cand, state, roll_stick)
+            kind = "near" if near else ("closed loop" if why else "checked")
+            if not why:
+                ref.checked_set = ref.accepted_set = cand
+                ref.projected[ch] = tuple(n for n in CHANNEL_DERIVATIVES[ch] if n in want.projected
+                                          or (n in want.held and n in ref.projected.get(ch, ())))
+            else:
+                want = type(want)(False, f"{ch}: {why}")
+        outcomes.add(kind)
+        assert got.accepted == want.accepted, (k, got, want)
+        assert got.reason == (want.reason if not want.accepted else "accepted"), (k, got.reason, want.reason)
+        assert vars(fast.accepted_set) == vars(ref.accepted_set), k
+        assert fast.projected.get(ch, ()) == ref.projected.get(ch, ()), k
+    assert outcomes == {"rules", "near", "closed loop", "checked"}, outcomes
