@@ -91,8 +91,11 @@ def test_the_compiled_row_is_the_numpy_reference_on_the_laws_loops(derivatives_f
         ref, ref_model = modes_row(*args, compiled=False)
         assert type(got[2]) is int and got[2] == ref[2]
         _assert_same(got, ref)
-        for name in ("ad", "bd", "cd"):
-            np.testing.assert_array_equal(getattr(model, name), getattr(ref_model, name))  # no BLAS in Ad, Bd
+        for name in ("ad", "bd"):  # no BLAS product in Ad, Bd
+            np.testing.assert_array_equal(getattr(model, name), getattr(ref_model, name))
+        # c = f0 - A x0 is numpy's dgemv, summed in the BLAS kernel's order (the kernel copies this machine's);
+        # it enters cd only, which no value of the row uses
+        np.testing.assert_allclose(model.cd, ref_model.cd, rtol=1e-12, atol=1e-15)
         rows += 1
     assert rows == 60
 
