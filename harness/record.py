@@ -142,7 +142,6 @@ class LiveTable:
         rows = self._pending
         if not rows:
             return
-        self._pending = []
         start = self.n - len(rows)
         self._grow(self.n)
         try:
@@ -151,15 +150,17 @@ class LiveTable:
             block = None
         if block is not None and block.dtype.kind in "biuf" and block.shape == (len(rows), self.num.shape[1]):
             self.num[start:self.n] = block
-            return
-        for i, row in enumerate(rows):
-            try:
-                self.num[start + i] = row
-            except Exception:  # the table keeps the rows before it, as append leaves it
-                self.n = start + i
-                for column in self.text:
-                    del column[self.n:]
-                raise
+        else:
+            for i, row in enumerate(rows):
+                try:
+                    self.num[start + i] = row
+                except Exception:  # the table keeps the rows before it, as append leaves it
+                    self._pending = []
+                    self.n = start + i
+                    for column in self.text:
+                        del column[self.n:]
+                    raise
+        self._pending = []  # only now: a signal meanwhile leaves the rows pending, converted again next time
 
     def round(self) -> None:
         """Round the rows appended since the last call to what the file holds (round9)."""

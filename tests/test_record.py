@@ -149,6 +149,23 @@ def test_rows_appended_own_are_the_rows_appended_one_by_one():
     assert len(bad) == 4 and bad.lines(0, 2) == one.lines(0, 2) and bad.lines(3, 4) == one.lines(3, 4)
     assert math.isnan(bad.num[2, 3])  # None: NaN, as append converts it
     assert list(bad.column("lp_status")) == [r[1][0] for r in split[:4]]
+    # a signal while the pending rows are converted leaves them pending: nothing lost
+    import harness.record as record_module
+    again = LiveTable(schema.HISTORY)
+    for numbers, texts in split[:5]:
+        again.append_own(tuple(numbers), texts)
+    real_array = record_module.np.array
+
+    def interrupted(*args, **kwargs):
+        record_module.np.array = real_array
+        raise KeyboardInterrupt
+    record_module.np.array = interrupted
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            again.lines(0, 5)
+    finally:
+        record_module.np.array = real_array
+    assert len(again) == 5 and again.lines(0, 5) == one.lines(0, 5)
     wide = LiveTable(schema.TIMING)
     wide.append_own((1.0,) * (len(schema.TIMING.columns) + 1))
     with pytest.raises(ValueError):
