@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import base64
 import contextlib
+import gc
 import io
 import logging
 import re
@@ -140,7 +141,7 @@ def write_pdf(html: str, pdf_path: Path, base_dir: Path, workers: int = 1) -> Pa
         # the figures as files: WeasyPrint then parses ~1 MB of HTML instead of ~13 MB of base64
         # (about 0.6 s of a 17-s PDF); the PDF is the same
         html = images_to_files(html, Path(figures))
-        with png_data_reused():
+        with png_data_reused(), few_collections():
             if workers > 1 and _pdf_in_pieces(html, pdf_path, base_dir, workers):
                 return pdf_path
             weasyprint.HTML(string=html, base_url=str(base_dir)).write_pdf(str(pdf_path))
@@ -157,6 +158,26 @@ def _pdf_in_pieces(html: str, pdf_path: Path, base_dir: Path, workers: int) -> b
         print(f"report: PDF pieces not joined ({type(exc).__name__}: {exc}); laying the PDF out whole",
               file=sys.stderr)
         return False
+
+
+@contextlib.contextmanager
+def few_collections(gen0_threshold: int = 50_000):
+    """While the PDF is laid out: the objects alive now (validate's loaded runs, figures and HTML: ~180,000)
+    frozen out of the garbage collector's passes, and a young-generation collection every
+    ``gen0_threshold`` allocations instead of every 700. WeasyPrint allocates millions of boxes, and the
+    collector's passes over them and over the inherited heap took 15-18 % of a piece's layout CPU (pieces
+    1-3 of validate's report in a forked process: 4.9-5.0 s, 0.73-0.87 s of it in 1,013 collections; frozen
+    and every 50,000: 4.2-4.3 s, 0.1 s in 12; peak memory the same, 240 MB). The pages do not depend on
+    it. The forked layout processes inherit both; restored after."""
+    gc.collect()
+    gc.freeze()
+    before = gc.get_threshold()
+    gc.set_threshold(gen0_threshold, *before[1:])
+    try:
+        yield
+    finally:
+        gc.set_threshold(*before)
+        gc.unfreeze()
 
 
 @contextlib.contextmanager

@@ -315,3 +315,21 @@ def test_print_puts_half_figures_two_to_a_row_and_the_screen_html_keeps_its_flow
             x = np.asarray(Image.open(page).convert("RGB"), int)
             y = np.asarray(Image.open(tmp_path / page.name.replace("r-", "f-")).convert("RGB"), int)
             assert x.shape == y.shape and int(np.abs(x - y).max()) == 0, page.name
+
+
+def test_the_pdf_is_laid_out_with_the_heap_frozen_and_few_collections(tmp_path, monkeypatch):
+    import gc
+    pytest.importorskip("weasyprint")
+    from reports import pdf_parts, render
+    seen = {}
+
+    def write_pdf_parts(html, pdf_path, base_url, workers):
+        seen.update(threshold=gc.get_threshold()[0], frozen=gc.get_freeze_count())
+        return False  # then laid out whole, as when the pieces cannot be joined
+    monkeypatch.setattr(pdf_parts, "write_pdf_parts", write_pdf_parts)
+    before = gc.get_threshold()
+    _, pdf = render.render_document(_half_figures_document(), tmp_path, workers=2)
+    if pdf is None:
+        pytest.skip("WeasyPrint cannot run here")
+    assert seen["threshold"] == 50_000 and seen["frozen"] > 1000  # the caller's objects out of the passes
+    assert gc.get_threshold() == before and gc.get_freeze_count() == 0  # restored
