@@ -42,6 +42,7 @@ _TOC_LINK = re.compile(r'(<nav class="toc">.*?</nav>)', re.S)
 _HREF = re.compile(r'<a href="#([^"]+)">')
 _IMG = re.compile(r"<img\b")
 _CELL = re.compile(r"<t[dh]\b")
+_TAG = re.compile(r"<[^>]*>")
 _SECTION_TAG = re.compile(r'<section id="([^"]*)"( class="page")?|</section>')
 
 
@@ -104,9 +105,14 @@ def _with_style(head: str, *styles: str) -> str:
 
 
 def _cost(section: str) -> float:
-    """Layout and drawing CPU, estimated in ms (fitted on validate's 42-run report, each section laid out
-    alone, WeasyPrint 70): ~3 ms a table cell, ~57 ms a figure (image, mark, caption), 5 us a character."""
-    return 3.0 * len(_CELL.findall(section)) + 57.0 * len(_IMG.findall(section)) + 0.005 * len(section)
+    """Layout and drawing CPU, estimated in ms: ~0.74 ms a table cell, ~10 ms a figure (image, mark, caption),
+    ~29 us a character of text (the tags left out). Fitted (non-negative least squares) on validate's 42-run
+    report, each of its 25 pieces laid out alone, WeasyPrint 70, half figures in rows: its two bins come out
+    7.84 / 7.80 s (7.91 / 7.37 s in a second measurement) where the estimate before (3 ms a cell, 57 ms a
+    figure, 5 us a character of HTML, fitted when the appendix's figures cost ~4 times more) gave 8.29 / 7.35
+    (8.32 / 6.96): the longer bin is the PDF's critical path."""
+    return (0.74 * len(_CELL.findall(section)) + 10.0 * len(_IMG.findall(section))
+            + 0.029 * len(_TAG.sub("", section)))
 
 
 def _bins(sections: list[str], workers: int) -> list[list[int]]:

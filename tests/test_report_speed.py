@@ -160,8 +160,8 @@ def test_a_section_whose_parts_start_pages_is_cut_before_each_part():
 
 def test_the_layout_cost_estimate_counts_cells_and_figures():
     from reports import pdf_parts
-    assert pdf_parts._cost("<table><tr><td>1</td><th>2</th></tr></table>") == pytest.approx(6.0 + 0.005 * 44)
-    assert pdf_parts._cost('<img src="x">') == pytest.approx(57.0 + 0.005 * 13)
+    assert pdf_parts._cost("<table><tr><td>1</td><th>2</th></tr></table>") == pytest.approx(2 * 0.74 + 2 * 0.029)
+    assert pdf_parts._cost('<img src="x"><p>abc</p>') == pytest.approx(10.0 + 3 * 0.029)  # text: the tags left out
 
 
 def test_the_pdf_takes_a_figures_png_data_as_it_is_the_same_image_weasyprint_would_compress():
