@@ -162,8 +162,8 @@ def loop_sensitivity(ad, bd, f, fz, tracked, dt):
     """controller.margins.SensitivityKernel(loop_at_inputs(f, fz, plant)) with numpy's rounding: the loop broken
     at the actuator commands (controller.margins.Loop: a, b, c), its closed-loop matrix a - b c, numpy's dgeev
     of it (numpy.linalg.eig's real/complex split), C V and V^-1 B by numpy's own cblas gemm and gesv
-    (controller.numpy_lapack). Returns (status: 0, or 2 dgeev did not converge, 3 V singular (numpy raises);
-    poles (11,), C V (3, 11), V^-1 B (11, 3), all complex)."""
+    (controller.numpy_lapack, under its fixed names). Returns (status: 0, or 2 dgeev did not converge, 3 V
+    singular (numpy raises); poles (11,), C V (3, 11), V^-1 B (11, 3), all complex)."""
     n_xi, m = ad.shape[0], bd.shape[1]
     n = n_xi + m
     csel = np.zeros((m, n_xi))

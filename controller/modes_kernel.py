@@ -10,7 +10,8 @@ Same bits, step by step, against the numpy reference on this machine:
     product, fma(a2, b2, fma(a1, b1, a0 b0)); the integrator rows' products with the selector C are
     single products (a sum of one product and exact zeros; +0 for a zero, as dgemm gives);
   - eigenvalues and right eigenvectors by numpy's own dgeev, the inverse for the participation factors
-    by numpy's own dgesv / zgesv (controller.numpy_lapack), numpy.linalg.eig's real/complex split;
+    by numpy's own dgesv / zgesv (controller.numpy_lapack, under its fixed names), numpy.linalg.eig's
+    real/complex split;
   - numpy's elementwise rounding (measured, /work/notes/record9/exp_ops*.py, 200,000+ values each):
     complex products fma(ar, br, -(ai bi)) + i fma(ar, bi, ai br); |z| of an array
     sqrt(fma(d, d, 1)) max(|re|, |im|), d = min / max (its SIMD loop), of a scalar libm hypot;
@@ -18,6 +19,9 @@ Same bits, step by step, against the numpy reference on this machine:
     sums along axis 0 row by row; max and argmin/argmax with numpy's NaN rule (the first NaN wins).
 The numbers of a row are bit-equal when the BLAS sums short dot products with FMAs as OpenBLAS does
 here (Haswell kernels); on another BLAS they may differ from the numpy reference in the last bits.
+
+numba's cache does not follow a change in controller.numpy_lapack (its kernels are compiled into these):
+change this module too when that one changes.
 
 Returns: status (0 the row is valid; 1 a non-finite plant model or gains; 2 dgeev did not converge:
 the caller then runs the numpy reference, which raises as before) and the row's values in

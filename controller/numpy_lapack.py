@@ -7,13 +7,14 @@ were computed by ``numpy.linalg.eig`` / ``inv`` and ``numpy.log``; the compiled 
 (0.3.30 against numpy's 0.3.31 here), whose Householder and rotation kernels need not round alike.
 So the routines are looked up, by their symbol names, in the OpenBLAS that ``numpy.linalg`` itself is
 linked to (dlsym on numpy's ``_umath_linalg`` extension searches its dependencies), and registered with
-LLVM under those names (llvmlite ``add_symbol``), so numba's cached kernels link to them by name.
+LLVM under fixed names of ours (llvmlite ``add_symbol``: ``vvroll_numpy_dgeev`` ...), which numba's cached
+kernels keep, so a cache written under one numpy build links to the routines of the one loaded.
 numpy's complex ``log`` is the C library's ``clog`` (glibc's here: bit-equal on 600,000 values,
 /work/notes/record9/exp_ops2.py), declared to LLVM as ``{double, double} clog(double, double)`` (the
 x86-64 System V form of ``double complex clog(double complex)``).
 
-AVAILABLE is False when numpy's LAPACK is not found under a known name (another numpy build): the
-callers then use their numpy references (the same numbers, slower).
+AVAILABLE is False when numpy's LAPACK is not found under a known ILP64 name (another numpy build), or
+off x86-64 Linux: the callers then use their numpy references (the same numbers, slower).
 """
 
 from __future__ import annotations
@@ -30,12 +31,15 @@ from numba import njit
 from numba.core import cgutils, types
 from numba.extending import intrinsic
 
-# (LAPACK name pattern, CBLAS name pattern, integer width): numpy's own wheels (scipy-openblas, ILP64), then
-# plain builds
-_PATTERNS = (("scipy_{}_64_", "scipy_cblas_{}64_", np.int64), ("{}_64_", "cblas_{}64_", np.int64),
-             ("scipy_{}_", "scipy_cblas_{}", np.int32), ("{}_", "cblas_{}", np.int32))
+# (LAPACK name pattern, CBLAS name pattern) of ILP64 builds (64-bit integers): numpy's own wheels
+# (scipy-openblas64), then plain ILP64 OpenBLAS. An LP64 build is not used (AVAILABLE False).
+_PATTERNS = (("scipy_{}_64_", "scipy_cblas_{}64_"), ("{}_64_", "cblas_{}64_"))
 _ROUTINES = ("dgeev", "dgesv", "zgesv")
 _CBLAS = ("dgemm", "zgemm")
+INT = np.int64  # LAPACK's and CBLAS's integers in those builds
+# The names the kernels call: fixed, whatever numpy's build names them, so numba's cached kernels (which keep
+# the name, not the address) link to the routines of the numpy loaded now, with the same integer width.
+_ALIASES = {r: f"vvroll_numpy_{r}" for r in _ROUTINES + _CBLAS}
 
 
 def _find():
@@ -43,28 +47,26 @@ def _find():
         from numpy.linalg import _umath_linalg
         lib = ctypes.CDLL(_umath_linalg.__file__)
     except (ImportError, OSError):
-        return None, None
-    for lapack, cblas, width in _PATTERNS:
+        return None
+    for lapack, cblas in _PATTERNS:
         names = {r: lapack.format(r) for r in _ROUTINES} | {r: cblas.format(r) for r in _CBLAS}
         try:
-            return {r: (n, ctypes.cast(getattr(lib, n), ctypes.c_void_p).value) for r, n in names.items()}, width
+            return {r: (n, ctypes.cast(getattr(lib, n), ctypes.c_void_p).value) for r, n in names.items()}
         except AttributeError:
             continue
-    return None, None
+    return None
 
 
-_SYMBOLS, INT = _find()
-AVAILABLE = _SYMBOLS is not None and platform.machine() in ("x86_64", "AMD64") and sys.platform.startswith("linux")
-if AVAILABLE:
-    for _name, _address in _SYMBOLS.values():
-        ll.add_symbol(_name, _address)
-    _names = {r: n for r, (n, _) in _SYMBOLS.items()}
+_ADDRESSES = _find()
+AVAILABLE = _ADDRESSES is not None and platform.machine() in ("x86_64", "AMD64") and sys.platform.startswith("linux")
+if AVAILABLE:  # else never called (the callers check AVAILABLE)
+    for _routine, (_name, _address) in _ADDRESSES.items():
+        ll.add_symbol(_ALIASES[_routine], _address)
+        ll.add_symbol(_name, _address)  # kernels cached before the aliases (c0d3fd7-c1c612d) name the build's symbol
     libm = ctypes.util.find_library("m")
     if libm:
         ll.load_library_permanently(libm)
-else:  # never called (the callers check AVAILABLE); names that resolve nowhere keep the module importable
-    INT = np.int64
-    _names = {r: f"vvroll_missing_{r}" for r in _ROUTINES + _CBLAS}
+_names = _ALIASES
 
 _P = types.voidptr
 _L = types.int64  # the hidden lengths of the Fortran character arguments (gfortran: size_t)
@@ -73,7 +75,7 @@ dgeev = types.ExternalFunction(_names["dgeev"], types.void(*([_P] * 14), _L, _L)
 #: dgesv(n, nrhs, a, lda, ipiv, b, ldb, info), and zgesv alike (complex a, b)
 dgesv = types.ExternalFunction(_names["dgesv"], types.void(*([_P] * 8)))
 zgesv = types.ExternalFunction(_names["zgesv"], types.void(*([_P] * 8)))
-_I32, _N = types.int32, (types.int64 if INT is np.int64 else types.int32)
+_I32, _N = types.int32, types.int64
 #: cblas_dgemm(order, transa, transb, m, n, k, alpha, a, lda, b, ldb, beta, c, ldc) (alpha, beta: doubles)
 cblas_dgemm = types.ExternalFunction(_names["dgemm"], types.void(_I32, _I32, _I32, _N, _N, _N, types.float64, _P, _N, _P,
                                                                  _N, types.float64, _P, _N))

@@ -158,3 +158,13 @@ def test_numpys_own_gemm_and_gesv_give_numpys_bits():
         assert info == 0 and not real
         np.testing.assert_array_equal(wr + 1j * wi, lam)
     assert numpy_lapack.solve_real(np.zeros((3, 3)), np.eye(3))[0] > 0  # singular: LAPACK's info, numpy raises
+
+
+def test_the_kernels_call_numpys_routines_under_our_own_names():
+    """numba's cached kernels keep a routine's name, not its address: the names are ours (the same for every
+    numpy build), each bound to the routine of the numpy loaded now (its OpenBLAS, found through dlsym)."""
+    import llvmlite.binding as ll
+    for routine, (build_name, address) in numpy_lapack._ADDRESSES.items():
+        alias = numpy_lapack._names[routine]
+        assert alias == f"vvroll_numpy_{routine}" and alias != build_name
+        assert ll.address_of_symbol(alias) == address == ll.address_of_symbol(build_name)
