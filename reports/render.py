@@ -141,7 +141,7 @@ def write_pdf(html: str, pdf_path: Path, base_dir: Path, workers: int = 1) -> Pa
         # the figures as files: WeasyPrint then parses ~1 MB of HTML instead of ~13 MB of base64
         # (about 0.6 s of a 17-s PDF); the PDF is the same
         html = images_to_files(html, Path(figures))
-        with png_data_reused(), few_collections():
+        with png_data_reused(), few_collections(), pango_layouts_kept():
             if workers > 1 and _pdf_in_pieces(html, pdf_path, base_dir, workers):
                 return pdf_path
             weasyprint.HTML(string=html, base_url=str(base_dir)).write_pdf(str(pdf_path))
@@ -178,6 +178,42 @@ def few_collections(gen0_threshold: int = 50_000):
     finally:
         gc.set_threshold(*before)
         gc.unfreeze()
+
+
+@contextlib.contextmanager
+def pango_layouts_kept():
+    """WeasyPrint (70) frees each text box's Pango layout once the box is laid out and, to draw it, makes
+    it again (a Pango context, the font description, the text and its attributes set anew). Within this
+    context a layout is kept and drawn as it is when the box is drawn with the style it was laid out with
+    and no justification spacing (the only things the remade layout would change): the same glyphs at the
+    same places (validate's report: every page's text and pixels the same), ~20 % less of the drawing's
+    CPU (validate's three comparison pages: 1.26 -> 1.02 s), ~1.5 kB kept a text box (+10 MB for those
+    pages). Another WeasyPrint: its own path."""
+    import weasyprint
+    from weasyprint.text import line_break
+    layout_class = getattr(line_break, "Layout", None)
+    deactivate, reactivate = (layout_class.__dict__.get(n) for n in ("deactivate", "reactivate")) if layout_class \
+        else (None, None)
+    if not weasyprint.__version__.startswith("70.") or deactivate is None or reactivate is None:
+        yield
+        return
+
+    def keep(self):
+        self.kept = True
+
+    def remake_unless_kept(self, style):
+        if getattr(self, "kept", False) and getattr(self, "layout", None) is not None \
+                and self.style is style and not self.justification_spacing:
+            return
+        if getattr(self, "kept", False):
+            deactivate(self)
+            self.kept = False
+        reactivate(self, style)
+    layout_class.deactivate, layout_class.reactivate = keep, remake_unless_kept
+    try:
+        yield
+    finally:
+        layout_class.deactivate, layout_class.reactivate = deactivate, reactivate
 
 
 @contextlib.contextmanager

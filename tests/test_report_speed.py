@@ -333,3 +333,32 @@ def test_the_pdf_is_laid_out_with_the_heap_frozen_and_few_collections(tmp_path, 
         pytest.skip("WeasyPrint cannot run here")
     assert seen["threshold"] == 50_000 and seen["frozen"] > 1000  # the caller's objects out of the passes
     assert gc.get_threshold() == before and gc.get_freeze_count() == 0  # restored
+
+
+def test_text_drawn_from_the_layouts_kept_is_the_same_pdf_with_fewer_layouts_made(tmp_path, monkeypatch):
+    import shutil
+    import subprocess
+    pytest.importorskip("weasyprint")
+    from weasyprint.text import line_break
+    from reports import render
+    made = []
+    setup = line_break.Layout.setup
+    monkeypatch.setattr(line_break.Layout, "setup", lambda self, style: (made.append(1), setup(self, style))[1])
+    pdfs = {}
+    for name in ("kept", "remade"):
+        if name == "remade":
+            monkeypatch.setattr(render, "pango_layouts_kept", __import__("contextlib").nullcontext)
+        made.clear()
+        _, pdfs[name] = render.render_document(_document(), tmp_path / name, workers=1)
+        if pdfs[name] is None:
+            pytest.skip("WeasyPrint cannot run here")
+        pdfs[name + " layouts"] = len(made)
+    assert pdfs["kept layouts"] < 0.7 * pdfs["remade layouts"]  # drawing made no layout again
+    assert _pdf_facts(pdfs["kept"]) == _pdf_facts(pdfs["remade"])
+    if shutil.which("pdftoppm"):
+        for name in ("kept", "remade"):
+            subprocess.run(["pdftoppm", "-r", "60", "-png", str(pdfs[name]), str(tmp_path / name[0])], check=True)
+        for page in sorted(tmp_path.glob("k-*.png")):
+            x = np.asarray(Image.open(page).convert("RGB"), int)
+            y = np.asarray(Image.open(tmp_path / page.name.replace("k-", "r-")).convert("RGB"), int)
+            assert x.shape == y.shape and int(np.abs(x - y).max()) == 0, page.name
