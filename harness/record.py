@@ -22,6 +22,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import pandas as pd
+
+from aircraft import numba_cache as _numba_cache  # noqa: F401  (numba's cache folder set first)
 from numba import njit
 
 from harness import schema

@@ -13,7 +13,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 PACKAGES = ("aircraft", "controller", "harness", "reports")
 CONTROLLER_MAY_USE = {"aircraft.derivatives", "aircraft.reduced_model", "aircraft.condition", "aircraft.damage",
-                      "aircraft.compiled"}
+                      "aircraft.compiled", "aircraft.numba_cache"}
 
 
 def _modules() -> dict[str, Path]:
