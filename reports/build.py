@@ -47,10 +47,10 @@ INTRO = ("Paper: Maneuvering Flight Control (receding-horizon LQ with pointwise 
 
 
 def _draw(state: dict, key: tuple):
-    """One task of build_document's parallel part: a scenario's figures, or the extension sections."""
+    """One task of build_document's parallel part: a scenario's figures, or one extension section."""
     kind, name = key
-    if kind == "extensions":
-        return sorted(sections.extension_sections(state["runs"]), key=lambda s: s.order)
+    if kind == "extension":
+        return sections.run_builder(state["runs"], name)
     scen_cases = state["by_name"][name]
     return figures.scenario_figures(scenario_runs(scen_cases, state["plants"]), by_case=len(scen_cases) > 1)
 
@@ -58,7 +58,7 @@ def _draw(state: dict, key: tuple):
 def _draw_cost(state: dict, key: tuple) -> float:
     """Rows of history a task plots (the extension sections first: several identification figures)."""
     kind, name = key
-    if kind == "extensions":
+    if kind == "extension":
         return float("inf")
     return float(sum(len(r["df"]) for r in scenario_runs(state["by_name"][name], state["plants"])))
 
@@ -96,7 +96,10 @@ def build_document(runs: list[dict], generated: str, workers: int = 1, drawn: di
     for name, (dirs, figs) in (drawn or {}).items():
         if name in state["by_name"] and list(dirs) == [Path(r["path"]) for r in runs if r["scenario"] == name]:
             ready[("scenario", name)] = figs
-    keys = [("scenario", name) for name in scen_names if ("scenario", name) not in ready] + [("extensions", None)]
+    failed, builders = sections.builder_keys()  # imported here, before the workers fork
+    # each extension builder a task of its own (they were one: ~4 s in one process while the other idled)
+    keys = [("scenario", name) for name in scen_names if ("scenario", name) not in ready] + \
+        [("extension", key) for key in builders]
     gc.collect()  # the loaded runs (~130,000 objects) out of the collector's way while the figures are drawn:
     gc.freeze()  # each figure's collections (and the forked workers', which inherit the heap) skip them (~9 % CPU)
     try:
@@ -124,7 +127,8 @@ def build_document(runs: list[dict], generated: str, workers: int = 1, drawn: di
     ablation = ablation_section(cases, plants)
     if ablation:
         doc.sections.append(ablation)
-    doc.sections += drawn[("extensions", None)]
+    doc.sections += sorted(failed + [drawn[("extension", key)] for key in builders
+                                     if drawn[("extension", key)] is not None], key=lambda s: s.order)
     if appendix.subsections():
         doc.sections.append(appendix)
     prov = provenance_section(runs, cases, plants)

@@ -19,9 +19,10 @@ Each run is a dict (reports.runs.load_run plus the case keys): "path", "info" (r
 (make_series, overlay, png_b64) and document.Figure. The builders' sections go after the
 scenario sections and before the appendices, sorted by (order, module, function name); every module
 in the reports package is imported to find them. A builder that raises is reported in the
-document as a section saying so (the rest of the report is still built). The builders run in one
-of the report's figure processes (reports.pool), all in one, in order: what they return is the
-section; a change they make to the runs does not reach the rest of the report.
+document as a section saying so (the rest of the report is still built). Each builder runs as a task
+of its own in the report's figure processes (reports.pool: builder_keys, run_builder), beside the
+scenarios' figures: what it returns is the section; a change it makes to the runs does not reach the
+rest of the report.
 """
 
 from __future__ import annotations
@@ -64,15 +65,26 @@ def discover() -> list[Section]:
     return failed
 
 
+def builder_keys() -> tuple[list[Section], list[str]]:
+    """(the sections of modules that failed to import, every builder's key in the order its section goes)."""
+    failed = discover()
+    return failed, [key for _, key, _ in sorted(BUILDERS, key=lambda b: (b[0], b[1]))]
+
+
+def run_builder(runs: list[dict], key: str) -> Section | None:
+    """The section of the builder registered as ``key`` (its order set), None if it has nothing to say, or
+    a section saying that it raised."""
+    order, _, fn = next(b for b in BUILDERS if b[1] == key)
+    try:
+        section = fn(runs)
+    except Exception as exc:  # an extension's bug must not cost the whole report
+        last = traceback.format_exception_only(type(exc), exc)[-1].strip()
+        section = Section(f"{key}: section failed", [f"The section builder {key} raised {last}."])
+    if section is not None:
+        section.order = order
+    return section
+
+
 def extension_sections(runs: list[dict]) -> list[Section]:
-    out = discover()
-    for order, key, fn in sorted(BUILDERS, key=lambda b: (b[0], b[1])):
-        try:
-            section = fn(runs)
-        except Exception as exc:  # an extension's bug must not cost the whole report
-            last = traceback.format_exception_only(type(exc), exc)[-1].strip()
-            section = Section(f"{key}: section failed", [f"The section builder {key} raised {last}."])
-        if section is not None:
-            section.order = order
-            out.append(section)
-    return out
+    failed, keys = builder_keys()
+    return failed + [s for s in (run_builder(runs, key) for key in keys) if s is not None]

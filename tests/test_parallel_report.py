@@ -166,3 +166,24 @@ def test_the_pdf_s_libraries_load_while_the_figures_are_drawn(short_runs, tmp_pa
     assert seen == []  # no PDF: nothing loaded for it
     build.build_report(short_runs[:2], tmp_path / "pdf", generated="T", workers=2, pdf=True)
     assert seen[:2] == [("meanwhile", False), "prepare_pdf"]
+
+
+def test_each_extension_section_is_a_task_of_its_own_and_the_report_the_same(short_runs, monkeypatch):
+    from reports import sections
+    runs = [load_run(d) for d in short_runs]
+    whole = render_html(build_document(runs, "TEST", workers=2))
+    seen = []
+    real = pool.run_ordered
+
+    def run_ordered(fn, keys, state, workers, cost=None, meanwhile=None):
+        seen.extend(keys)
+        return real(fn, keys, state, workers, cost=cost, meanwhile=meanwhile)
+    monkeypatch.setattr(pool, "run_ordered", run_ordered)
+    doc = build_document([load_run(d) for d in short_runs], "TEST", workers=2)
+    again = render_html(doc)
+    builders = sections.builder_keys()[1]
+    assert len(builders) >= 4 and [k for k in seen if k[0] == "extension"] == [("extension", b) for b in builders]
+    assert again == whole  # same sections in the same order, same bytes
+    serial = [s.title for s in sorted(sections.extension_sections(runs), key=lambda s: s.order)]
+    titles = [s.title for s in doc.sections]
+    assert serial and titles[titles.index(serial[0]):][:len(serial)] == serial  # as one process builds them
