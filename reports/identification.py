@@ -33,11 +33,22 @@ LABEL = {"c_n_dr": "C_n_dr (1/s²/rad)", "c_l_dr": "C_l_dr (1/s²/rad)", "c_y_dr
          "c_l_da": "C_l_da (1/s²/rad)", "c_n_da": "C_n_da (1/s²/rad)"}
 
 
+_READ: dict | None = None  # while identification_section builds: run folder -> its table, read once
+
+
 def read_identification(run_dir) -> pd.DataFrame | None:
+    """A run's identification.csv (None without one); read once per identification_section build, which
+    asks for each run's table up to six times (~15 ms a read)."""
+    if _READ is not None and Path(run_dir) in _READ:
+        return _READ[Path(run_dir)]
     path = Path(run_dir) / "identification.csv"
     if not path.exists() or not path.stat().st_size:
-        return None
-    return pd.read_csv(path, keep_default_na=False, na_values=[""], dtype={"guard": str, "guard_reason": str})
+        table = None
+    else:
+        table = pd.read_csv(path, keep_default_na=False, na_values=[""], dtype={"guard": str, "guard_reason": str})
+    if _READ is not None:
+        _READ[Path(run_dir)] = table
+    return table
 
 
 def convergence_time_s(ident: pd.DataFrame, name: str, t_fail_s: float,
@@ -132,6 +143,15 @@ def _estimate_figure(ident: pd.DataFrame, names, t_fail: float, title: str) -> F
 
 @section_builder(order=45)
 def identification_section(runs: list[dict]) -> Section | None:
+    global _READ
+    _READ = {}
+    try:
+        return _identification_section(runs)
+    finally:
+        _READ = None
+
+
+def _identification_section(runs: list[dict]) -> Section | None:
     failure_runs = [r for r in runs if _failure(r["info"])]
     identified = [r for r in failure_runs if read_identification(r["path"]) is not None]
     if not identified:

@@ -212,6 +212,24 @@ def test_report_section_times_the_convergence(tmp_path_factory):
     assert any(type(b).__name__ == "Figure" for b in sec.blocks)
 
 
+def test_the_section_reads_each_identification_table_once_and_is_the_same(tmp_path_factory, monkeypatch):
+    import pandas as pd
+    from reports import identification
+    from reports.build import load_run
+    from reports.render import render_html
+    from reports.document import Document
+    _, out = _loss_run("truth", tmp_path_factory)
+    run = dict(load_run(out), label="loss+identified", case_index=0)
+    reads = []
+    real = pd.read_csv
+    monkeypatch.setattr(identification.pd, "read_csv", lambda *a, **k: (reads.append(a[0]), real(*a, **k))[1])
+    once = render_html(Document("T", [], [], [identification.identification_section([run])], "G"))
+    assert len(reads) == 1 and identification._READ is None  # one file, read once; the memo gone after
+    monkeypatch.setattr(identification, "_READ", None)
+    each = identification._identification_section([run])  # every call reads the file again
+    assert len(reads) > 3 and render_html(Document("T", [], [], [each], "G")) == once
+
+
 def test_projection_to_zero_is_flagged_in_the_data(tmp_path_factory):
     """identification.csv says, per derivative and row, when the law's value is the guard's projection to 0
     (not an estimate): flagged exactly where the law's value is 0 while the estimate is not, with the estimate
