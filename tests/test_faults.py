@@ -114,18 +114,28 @@ def _jobs(tmp_path, n, duration_s=1.0):
                 tmp_path / "logs" / f"run{i}.log") for i in range(n)]
 
 
-def test_a_killed_worker_costs_only_its_own_run(tmp_path):
-    jobs = _jobs(tmp_path, 3)
-    pids = {}
+def test_a_killed_worker_costs_only_its_own_run(tmp_path, monkeypatch):
+    """run0's worker dies once (flown again, completes), run1's every time (error), run2 completes. The
+    worker kills itself at t = 0.2 s (the workers are forked: this patch is theirs): a kill from the
+    parent's progress callback raced the run's end once its 1 s flew faster than the parent read the
+    messages (CI, session 9: run1's retry had completed before the parent saw t = 0.2 s)."""
+    from harness import run as run_module
+    real = run_module.run_scenario
+    marker = tmp_path / "run0-killed-once"
 
-    def kill(i, t_s, pid):  # run0: killed once (flown again, completes); run1: killed every time
-        if t_s >= 0.2 and pid not in pids and (i == 1 or (i == 0 and 0 not in pids.values())):
-            pids[pid] = i
-            os.kill(pid, signal.SIGKILL)
+    def run_scenario(scenario, plant, out_dir, progress=None, force=False):
+        def progress_then_die(plant_name, t_s, total_s):
+            if t_s >= 0.2 and (scenario.name == "run1" or (scenario.name == "run0" and not marker.exists())):
+                if scenario.name == "run0":
+                    marker.touch()
+                os.kill(os.getpid(), signal.SIGKILL)
+            progress(plant_name, t_s, total_s)
+        return real(scenario, plant, out_dir, progress=progress_then_die, force=force)
 
-    outcome = run_jobs(jobs, workers=2, on_progress=kill)
+    monkeypatch.setattr(run_module, "run_scenario", run_scenario)  # harness.execute imports it per job
+    outcome = run_jobs(_jobs(tmp_path, 3), workers=2)
     status = {r.scenario: r for r in outcome.results}
-    assert sorted(pids.values()) == [0, 1, 1]
+    assert marker.exists()
     assert status["run0"].status == "completed" and status["run2"].status == "completed"
     assert status["run1"].status == "error" and "SIGKILL, twice" in status["run1"].message
     assert "flying the run again" in (tmp_path / "logs" / "run0.log").read_text()
