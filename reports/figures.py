@@ -279,8 +279,10 @@ def difference_figure(truth: dict, jsb: dict, title: str):
     """JSBSim - truth of the six channels, two columns of three panels, at the printed size of the others
     (this process's figure of that layout, plots.reused_axes: encode it before the next call)."""
     import matplotlib
-    width, panel = plots.FIG_WIDTH_IN, 0.8
-    height = plots.TITLE_IN + 0.1 + 3 * panel + 2 * 0.12 + plots.BOTTOM_IN
+    width, panel, fontsize = plots.FIG_WIDTH_IN, 0.8, plots.COMPACT_FONTS["axes.titlesize"]
+    lines = plots.title_lines(f"{title}: JSBSim − truth (angles wrapped)", width, fontsize)
+    top_in = plots.TITLE_IN + 0.1 + (len(lines) - 1) * 1.2 * fontsize / 72.0  # a title line more: its height
+    height = top_in + 3 * panel + 2 * 0.12 + plots.BOTTOM_IN
     with matplotlib.rc_context(plots.COMPACT_FONTS):
         fig, axes = plots.reused_axes(("difference", width), lambda: plots.new_axes(3, 2, width))
         fig.set_size_inches(width, height)
@@ -292,10 +294,8 @@ def difference_figure(truth: dict, jsb: dict, title: str):
         for ax in axes[-2:]:
             ax.set_xlabel("time t (s)")
         fig.subplots_adjust(left=DIFF_LEFT_IN / width, right=1 - plots.RIGHT_IN / width, wspace=0.62,
-                            bottom=plots.BOTTOM_IN / height, top=1 - (plots.TITLE_IN + 0.1) / height,
-                            hspace=0.12 / panel)
-        fig.suptitle(plots.escape(title) + ": JSBSim − truth (angles wrapped)", y=1 - 0.04 / height, va="top",
-                     fontsize=plots.COMPACT_FONTS["axes.titlesize"])
+                            bottom=plots.BOTTOM_IN / height, top=1 - top_in / height, hspace=0.12 / panel)
+        fig.suptitle(plots.escape("\n".join(lines)), y=1 - 0.04 / height, va="top", fontsize=fontsize)
     return fig
 
 

@@ -13,6 +13,7 @@ for the Greek symbols (alpha, beta, phi, epsilon).
 from __future__ import annotations
 
 import base64
+import functools
 import io
 import os
 import re
@@ -59,6 +60,42 @@ REF_COLORS = ("0.15", "tab:green", "tab:purple", "tab:olive", "tab:brown")  # on
 def escape(text) -> str:
     """User text made literal for matplotlib: an unescaped '$' would start mathtext."""
     return str(text).replace("$", r"\$")
+
+
+TITLE_MARGIN_IN = 0.1  # a title's clear space at the figure's two edges, together (in)
+
+
+@functools.lru_cache(maxsize=4096)
+def _advance_pt(char: str, fontsize_pt: float) -> float:
+    """One character's width (pt) in the figures' font as Agg draws it (measured once per character)."""
+    from matplotlib.backends.backend_agg import RendererAgg
+    from matplotlib.font_manager import FontProperties
+    return RendererAgg(1, 1, 72).get_text_width_height_descent(char, FontProperties(size=fontsize_pt),
+                                                               ismath=False)[0]
+
+
+def title_lines(title: str, width_in: float, fontsize_pt: float) -> list[str]:
+    """``title`` in lines at word boundaries that each fit in ``width_in`` less TITLE_MARGIN_IN, a line's
+    width the sum of its characters' (Agg's rounding per glyph: a little wider than drawn, never
+    narrower by more than kerning); a word longer than a line keeps a line of its own. A title wider
+    than its figure was cut at both edges ("...dder-loss-unknown: frozen-time stability margins at the
+    actuator co...", a half-width page figure of validate's report)."""
+    room_pt = (width_in - TITLE_MARGIN_IN) * 72.0
+
+    def width_pt(text: str) -> float:
+        return sum(_advance_pt(c, fontsize_pt) for c in text)
+
+    if width_pt(title) <= room_pt:
+        return [title]
+    lines, line = [], ""
+    for word in title.split(" "):
+        trial = f"{line} {word}" if line else word
+        if line and width_pt(trial) > room_pt:
+            lines.append(line)
+            line = word
+        else:
+            line = trial
+    return lines + [line]
 
 
 @dataclass(frozen=True)
@@ -345,16 +382,19 @@ def overlay(series: list[Series], panels: list[Panel], title: str, width_in: flo
             _draw_panel(ax, series, panel, onsets, ref_colour, by_case)
         entries = _legend_entries(series, axes, by_case)
         labels, ncol, rows = _legend_layout(list(entries.keys()))
-        top_in = TITLE_IN + LEGEND_ROW_IN * rows
+        fontsize = COMPACT_FONTS["axes.titlesize"]
+        lines = title_lines(str(title), width_in, fontsize)
+        title_in = TITLE_IN + (len(lines) - 1) * 1.2 * fontsize / 72.0  # a line more: its height more
+        top_in = title_in + LEGEND_ROW_IN * rows
         height = top_in + PANEL_IN * len(panels) + GAP_IN * (len(panels) - 1) + BOTTOM_IN
         fig.set_size_inches(width_in, height)
         fig.subplots_adjust(left=LEFT_IN / width_in, right=1 - RIGHT_IN / width_in, bottom=BOTTOM_IN / height,
                             top=1 - top_in / height, hspace=GAP_IN / PANEL_IN)
         fig.legend(list(entries.values()), labels, loc="upper center", ncol=ncol, frameon=False,
-                   bbox_to_anchor=(0.5, 1 - TITLE_IN / height), borderaxespad=0.1, handlelength=2.0,
+                   bbox_to_anchor=(0.5, 1 - title_in / height), borderaxespad=0.1, handlelength=2.0,
                    columnspacing=1.0, labelspacing=0.25)
         axes[-1].set_xlabel("time t (s)")
-        fig.suptitle(escape(title), y=1 - 0.04 / height, va="top", fontsize=COMPACT_FONTS["axes.titlesize"])
+        fig.suptitle(escape("\n".join(lines)), y=1 - 0.04 / height, va="top", fontsize=fontsize)
     return fig
 
 

@@ -137,3 +137,23 @@ def test_the_plant_difference_figure_keeps_every_axis_label_inside_the_figure():
     for ax in fig.axes:
         box = ax.yaxis.label.get_window_extent(renderer)
         assert box.x0 >= 0, ax.get_ylabel()  # Q's label was cut at the figure's left edge
+
+
+def test_a_long_title_wraps_inside_its_figure_and_a_short_one_stays_one_line():
+    """A title wider than its figure was cut at both edges (validate's report, a half-width figure:
+    "...dder-loss-unknown: frozen-time stability margins at the actuator co..."): it wraps at words,
+    each line inside the figure, the legend below it; a short title is one line as before."""
+    panels = [Panel(r"$P_{stab}$ (rad/s)", ("p_stab_rad_s", "P"), commands=(("p_pilot_rad_s", "pilot"),))]
+    long = "vv-roll-rudder-loss-unknown: frozen-time stability margins at the actuator commands"
+    for title, n_lines in ((long, 2), ("case 0: tracking", 1)):
+        fig = plots.overlay(_series(0.0), panels, title)
+        canvas = FigureCanvasAgg(fig)
+        canvas.draw()
+        renderer = canvas.get_renderer()
+        text = fig._suptitle
+        box, figure_box = text.get_window_extent(renderer), fig.bbox
+        assert text.get_text().count("\n") == n_lines - 1, text.get_text()
+        assert figure_box.x0 <= box.x0 and box.x1 <= figure_box.x1, (box, figure_box)
+        assert box.y1 <= figure_box.y1
+        legend = fig.legends[0].get_window_extent(renderer)
+        assert legend.y1 <= box.y0 + 1.0, (legend, box)  # the legend starts below the title's last line
