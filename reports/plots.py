@@ -13,7 +13,6 @@ for the Greek symbols (alpha, beta, phi, epsilon).
 from __future__ import annotations
 
 import base64
-import functools
 import io
 import os
 import re
@@ -27,7 +26,7 @@ from matplotlib.figure import Figure
 from matplotlib.transforms import Bbox
 from matplotlib.layout_engine import PlaceHolderLayoutEngine
 
-from reports.plots_agg import AggCanvas  # noqa: F401  (the report's canvas; re-exported)
+from reports.plots_agg import AggCanvas, title_lines  # noqa: F401  (the report's canvas; re-exported)
 
 PLANT_COLOR = {"truth": "tab:blue", "jsbsim": "tab:red"}
 PLANT_LINE = {"truth": ("-", "o"), "jsbsim": ("--", "x")}  # (line style, marker)
@@ -60,42 +59,6 @@ REF_COLORS = ("0.15", "tab:green", "tab:purple", "tab:olive", "tab:brown")  # on
 def escape(text) -> str:
     """User text made literal for matplotlib: an unescaped '$' would start mathtext."""
     return str(text).replace("$", r"\$")
-
-
-TITLE_MARGIN_IN = 0.1  # a title's clear space at the figure's two edges, together (in)
-
-
-@functools.lru_cache(maxsize=4096)
-def _advance_pt(char: str, fontsize_pt: float) -> float:
-    """One character's width (pt) in the figures' font as Agg draws it (measured once per character)."""
-    from matplotlib.backends.backend_agg import RendererAgg
-    from matplotlib.font_manager import FontProperties
-    return RendererAgg(1, 1, 72).get_text_width_height_descent(char, FontProperties(size=fontsize_pt),
-                                                               ismath=False)[0]
-
-
-def title_lines(title: str, width_in: float, fontsize_pt: float) -> list[str]:
-    """``title`` in lines at word boundaries that each fit in ``width_in`` less TITLE_MARGIN_IN, a line's
-    width the sum of its characters' (Agg's rounding per glyph: a little wider than drawn, never
-    narrower by more than kerning); a word longer than a line keeps a line of its own. A title wider
-    than its figure was cut at both edges ("...dder-loss-unknown: frozen-time stability margins at the
-    actuator co...", a half-width page figure of validate's report)."""
-    room_pt = (width_in - TITLE_MARGIN_IN) * 72.0
-
-    def width_pt(text: str) -> float:
-        return sum(_advance_pt(c, fontsize_pt) for c in text)
-
-    if width_pt(title) <= room_pt:
-        return [title]
-    lines, line = [], ""
-    for word in title.split(" "):
-        trial = f"{line} {word}" if line else word
-        if line and width_pt(trial) > room_pt:
-            lines.append(line)
-            line = word
-        else:
-            line = trial
-    return lines + [line]
 
 
 @dataclass(frozen=True)

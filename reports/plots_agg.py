@@ -25,6 +25,7 @@ empties its own font cache on fork for the same reason (font_manager).
 
 from __future__ import annotations
 
+import functools
 import math
 import os
 
@@ -178,3 +179,38 @@ class AggCanvas(FigureCanvasAgg):
 
 if hasattr(os, "register_at_fork"):
     os.register_at_fork(after_in_child=AggCanvas._forget_parser)
+
+
+TITLE_MARGIN_IN = 0.1  # a title's clear space at the figure's two edges, together (in)
+
+
+@functools.lru_cache(maxsize=4096)
+def _advance_pt(char: str, fontsize_pt: float) -> float:
+    """One character's width (pt) in the figures' font as Agg draws it (measured once per character)."""
+    from matplotlib.font_manager import FontProperties
+    return RendererAgg(1, 1, 72).get_text_width_height_descent(char, FontProperties(size=fontsize_pt),
+                                                               ismath=False)[0]
+
+
+def title_lines(title: str, width_in: float, fontsize_pt: float) -> list[str]:
+    """``title`` in lines at word boundaries that each fit in ``width_in`` less TITLE_MARGIN_IN, a line's
+    width the sum of its characters' (Agg's rounding per glyph: a little wider than drawn, never
+    narrower by more than kerning); a word longer than a line keeps a line of its own. A title wider
+    than its figure was cut at both edges ("...dder-loss-unknown: frozen-time stability margins at the
+    actuator co...", a half-width page figure of validate's report)."""
+    room_pt = (width_in - TITLE_MARGIN_IN) * 72.0
+
+    def width_pt(text: str) -> float:
+        return sum(_advance_pt(c, fontsize_pt) for c in text)
+
+    if width_pt(title) <= room_pt:
+        return [title]
+    lines, line = [], ""
+    for word in title.split(" "):
+        trial = f"{line} {word}" if line else word
+        if line and width_pt(trial) > room_pt:
+            lines.append(line)
+            line = word
+        else:
+            line = trial
+    return lines + [line]
