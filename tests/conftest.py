@@ -42,3 +42,18 @@ def derivatives_for(trim):
 @pytest.fixture(scope="session")
 def derivatives(derivatives_for):
     return derivatives_for(INTACT)
+
+
+@pytest.fixture(scope="session")
+def four(tmp_path_factory):
+    """A four-run grid campaign (tests/campaign_common.FOUR) flown once on a LocalCluster of 2 workers, its
+    histories kept: (campaign, its folder, run_campaign's result). Shared by test_campaign*.py; copy the
+    folder before changing it."""
+    from campaign_common import FOUR, write_toml
+    from harness.campaign import spec as cspec
+    from harness.campaign.runner import run_campaign
+    tmp = tmp_path_factory.mktemp("four")
+    c = cspec.load(write_toml(tmp, FOUR))
+    out = tmp / "out"
+    res = run_campaign(c, out, workers=2, keep_histories=True, progress=False)
+    return c, out, res

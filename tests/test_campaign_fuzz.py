@@ -6,7 +6,7 @@ Documents are the built-in campaigns and two small test campaigns (grid, search)
 their TOML and mutated at random paths (a value replaced by an arbitrary TOML value, a key
 removed, an unknown key added), plus arbitrary bytes as a file. The validation of cases is cut
 to a few per document (EAGER_CASES) so that each example stays fast; its limits are tested in
-tests/test_campaign.py.
+tests/test_campaign_files.py.
 """
 
 import contextlib
