@@ -52,21 +52,29 @@ def comparison_section(scen_cases: list[dict], plants: list[str]) -> Section:
             for x in verdicts.judged(r, key):
                 if (key, x["claim_id"]) not in [(k, i["claim_id"]) for k, i in ids]:
                     ids.append((key, x))
-    rows = []
+    rows, kept, folded = [], [], {}
     for key, c in ids:
         row = [c["claim_id"], "paper claim" if key == "claims" else "general criterion"]
+        passed = True
         for _, _, r in series:
             found = next((x for x in verdicts.judged(r, key) if x["claim_id"] == c["claim_id"]), None)
             if found is None:
                 row.append(Cell("—"))
+                passed = False
             else:
-                _, text, css = verdicts.shown(verdicts.effective(r, key, found),
-                                              verdicts.gates(verdicts.effective(r, key, found)))
+                kind, text, css = verdicts.shown(verdicts.effective(r, key, found),
+                                                 verdicts.gates(verdicts.effective(r, key, found)))
                 row.append(Cell(f"{_fmt(found.get('value'))} {text}", css))
+                passed &= kind == "PASS"
         row.append(f"{c.get('op', '')} {_fmt(c.get('threshold'))} {c.get('unit', '')}")
         rows.append(row)
-    sec.add(Table(["claim", "group"] + [f"{c['label']} · {p}" for c, p, _ in series] + ["threshold"], rows,
-                  "Each run's verdicts (measured value and verdict)."))
+        if passed:
+            folded.setdefault(_GROUP[key], []).append(c["claim_id"])
+        else:
+            kept.append(row)
+    header = ["claim", "group"] + [f"{c['label']} · {p}" for c, p, _ in series] + ["threshold"]
+    sec.add(Table(header, rows, "Each run's verdicts (measured value and verdict).",
+                  printed=Table(header, kept, note=_folded_note(folded, "row")) if folded else None))
     setting_plants = {}  # (run, setting, baseline, this) -> plants
     for case in others:
         for p in plants:
@@ -85,11 +93,36 @@ def comparison_section(scen_cases: list[dict], plants: list[str]) -> Section:
     return sec
 
 
+_GROUP = {"claims": "paper claims", "criteria": "general criteria"}
+
+
+def _folded_note(folded: dict, what: str) -> str:
+    """'Folded in print: the N rows that pass on every run and plant (...): paper claims: a, b; general
+    criteria: c.' (folded: group -> names)."""
+    n = sum(len(v) for v in folded.values())
+    return (f"Folded in print: the {n} {what}{'s' * (n != 1)} that pass on every run and plant (their values "
+            "in the HTML report): " + "; ".join(f"{group}: {', '.join(names)}" for group, names in folded.items()) + ".")
+
+
+def _passes_everywhere(runs: list[dict], key: str, claim_id: str) -> bool:
+    """Whether every one of ``runs`` has the verdict and it is a PASS as the report counts it."""
+    for r in runs:
+        found = next((x for x in verdicts.judged(r, key) if x["claim_id"] == claim_id), None)
+        if found is None or verdicts.kind_of(r, key, found) != "PASS":
+            return False
+    return True
+
+
 def difference_table(base: dict, others: list[dict], plants: list[str], ids: list) -> Table:
     """One row per (quantity, plant), one column per run: the baseline's value, then each run's value
-    and its difference from the baseline; the verdicts' values, then the time histories' RMS / max |Δ|."""
-    rows = []
+    and its difference from the baseline; the verdicts' values, then the time histories' RMS / max |Δ|.
+    In print the verdicts that pass on every run and plant are folded to their names."""
+    rows, kept, folded = [], [], {}
+    runs = [r for case in [base] + others for r in case["runs"].values()]
     for key, c in ids:
+        passing = _passes_everywhere(runs, key, c["claim_id"])
+        if passing:
+            folded.setdefault(_GROUP[key], []).append(c["claim_id"])
         for p in plants:
             a = base["runs"].get(p)
             va = _value(a, key, c["claim_id"]) if a is not None else None
@@ -103,6 +136,8 @@ def difference_table(base: dict, others: list[dict], plants: list[str], ids: lis
                 line.append(Cell("—" if vb is None else f"{_fmt(vb)} (Δ {_delta(vb, va)})", num=True))
             if any_value:
                 rows.append(line)
+                if not passing:
+                    kept.append(line)
     for col, label in figures.DIFF_CHANNELS:
         for p in plants:
             a = base["runs"].get(p)
@@ -118,7 +153,8 @@ def difference_table(base: dict, others: list[dict], plants: list[str], ids: lis
                 line.append(Cell(f"{_fmt(math.sqrt(float(np.mean(d * d))))} / {_fmt(float(np.max(np.abs(d))))}"
                                  if len(d) else "—", num=True))
             rows.append(line)
-    return Table(["quantity", "plant", f"baseline: {base['label']}"] + [f"{c['label']} (Δ vs baseline)"
-                                                                        for c in others], rows,
-                 f"Difference table against the baseline {base['label']}, one column per run: verdict values "
-                 "(value and Δ = this − baseline) and time histories (RMS / max |Δ| over time).")
+            kept.append(line)
+    header = ["quantity", "plant", f"baseline: {base['label']}"] + [f"{c['label']} (Δ vs baseline)" for c in others]
+    return Table(header, rows, f"Difference table against the baseline {base['label']}, one column per run: verdict "
+                 "values (value and Δ = this − baseline) and time histories (RMS / max |Δ| over time).",
+                 printed=Table(header, kept, note=_folded_note(folded, "verdict")) if folded else None)

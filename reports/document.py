@@ -36,6 +36,10 @@ class Table:
     # False: the PDF prints the caption and a line saying where the rows are (the HTML report), not the rows:
     # for a long appendix table read on screen if at all (WeasyPrint lays a table cell out in ~3 ms)
     in_print: bool = True
+    # the table the PDF prints in its place, under the same number and caption: a condensed form (rows
+    # folded, fewer columns) of a large table whose content the print also has elsewhere; its note says
+    # how it was condensed, and the PDF adds where the full table is (report.html, this table's section)
+    printed: "Table | None" = None
 
     def cells(self) -> list[list[Cell]]:
         return [[c if isinstance(c, Cell) else Cell(str(c)) for c in row] for row in self.rows]

@@ -60,12 +60,16 @@ def number_document(doc: Document) -> list[dict]:
                 elif isinstance(b, Table) and b.caption:
                     counters["table"] += 1
                     b.number = counters["table"]
+                if isinstance(b, Table):
+                    b.where = f"section {s.number} ({s.title})"
             walk(s.subsections(), s.number + ".", level + 1)
 
     for b in doc.front:  # the first page's table(s): numbered first
         if isinstance(b, Table) and b.caption:
             counters["table"] += 1
             b.number = counters["table"]
+        if isinstance(b, Table):
+            b.where = "the first page"
     walk(doc.sections, "", 1)
     return toc
 
@@ -103,8 +107,9 @@ def figure_rows(blocks: list) -> list:
 
 def render_html(doc: Document, for_print: bool = False) -> str:
     """The document as one self-contained HTML page; ``for_print``: the HTML the PDF is laid out from
-    (a table with ``in_print`` False shows its caption and a line saying where its rows are; half-width
-    figures two to a block: figure_rows)."""
+    (a table with ``in_print`` False shows its caption and a line saying where its rows are; one with a
+    ``printed`` form shows that form and a line saying where the full table is; half-width figures two
+    to a block: figure_rows)."""
     toc = number_document(doc)
     env = jinja2.Environment(loader=jinja2.PackageLoader("reports", "templates"), autoescape=True,
                              trim_blocks=True, lstrip_blocks=True)
@@ -290,7 +295,7 @@ def render_document(doc: Document, out_dir: Path, stem: str = "report", workers:
     if not pdf:
         return html_path, None
     say("laying out the PDF")
-    if any(not b.in_print for b in _blocks(doc) if isinstance(b, Table)):
+    if any(not b.in_print or b.printed is not None for b in _blocks(doc) if isinstance(b, Table)):
         html = render_html(doc, for_print=True)
     return html_path, write_pdf(html, out_dir / f"{stem}.pdf", out_dir, workers)
 

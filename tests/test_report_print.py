@@ -1,0 +1,105 @@
+"""The PDF's condensed tables (Table.printed): the HTML keeps every row; the print folds rows that pass
+everywhere to their names, keeps every row that did not pass with its measured values, and says where the
+full table is. Synthetic runs (no flying: ~1 s)."""
+
+import re
+
+import pandas as pd
+import pytest
+
+from reports.comparison import comparison_section
+from reports.document import Document, Section, Table
+from reports.render import render_html
+
+
+def _verdict(cid, value, verdict, gating=True, unit="deg"):
+    return {"claim_id": cid, "figure": "", "description": f"what {cid} judges", "value": value, "unit": unit,
+            "op": "<=", "threshold": 1.0, "passed": verdict == "PASS", "verdict": verdict, "gating": gating}
+
+
+def _run(label, plant, claims, criteria):
+    return {"label": label, "plant": plant, "scenario": "alpha-pulse", "ablation": False, "df": pd.DataFrame(),
+            "info": {"status": "completed", "label": label, "scenario": {"name": "alpha-pulse", "label": label}},
+            "metrics": {"claims": claims, "criteria": criteria}}
+
+
+def _cases():
+    """alpha-pulse in two configurations on two plants: claim a passes everywhere; b fails (gating) on the
+    second run's jsbsim; criterion c passes everywhere; d is a finding (not gating) on the baseline's truth."""
+    cases = []
+    for label, b_jsb, d_truth in (("alpha-pulse", ("PASS", 0.25), ("FAIL", 3.75)),
+                                  ("alpha-pulse+law=lqr", ("FAIL", 2.5), ("PASS", 0.5))):
+        runs = {}
+        for plant in ("truth", "jsbsim"):
+            b = b_jsb if plant == "jsbsim" else ("PASS", 0.125)
+            d = d_truth if plant == "truth" else ("PASS", 0.0625)
+            runs[plant] = _run(label, plant, [_verdict("a_claim", 0.5, "PASS"), _verdict("b_claim", b[1], b[0])],
+                               [_verdict("c_crit", 0.75, "PASS"), _verdict("d_crit", d[1], d[0], gating=False)])
+        cases.append({"label": label, "scenario": "alpha-pulse", "group": "paper", "runs": runs})
+    return cases
+
+
+def _tables(section):
+    return {b.caption.split(" ")[0] + " " + b.caption.split(" ")[1]: b for b in section.blocks if isinstance(b, Table)}
+
+
+def _rendered(section):
+    doc = Document("Print test", [], [], [Section("Scenarios", [section])], "GEN")
+    return render_html(doc), render_html(doc, for_print=True)
+
+
+def test_the_comparison_tables_fold_in_print_what_passes_everywhere_and_keep_every_other_value(tmp_path):
+    sec = comparison_section(_cases(), ["truth", "jsbsim"])
+    tables = _tables(sec)
+    verdicts, differences = tables["Each run's"], tables["Difference table"]
+    # the HTML's tables: every verdict row (4) and every (verdict, plant) row (8), as before
+    assert [r[0] for r in verdicts.rows] == ["a_claim", "b_claim", "c_crit", "d_crit"]
+    assert len(differences.rows) == 8
+    # print: the rows with something not passing, whole; the rest named
+    assert [r[0] for r in verdicts.printed.rows] == ["b_claim", "d_crit"]
+    assert verdicts.printed.header == verdicts.header
+    assert "paper claims: a_claim; general criteria: c_crit." in verdicts.printed.note
+    assert [(r[0].split(" ")[0], r[1]) for r in differences.printed.rows] == \
+        [("b_claim", "truth"), ("b_claim", "jsbsim"), ("d_crit", "truth"), ("d_crit", "jsbsim")]
+    assert "the 2 verdicts that pass on every run and plant" in differences.printed.note
+    screen, paper = _rendered(sec)
+    assert "Folded in print" not in screen and "Condensed in print" not in screen
+    assert screen.count(">a_claim</td>") == 1 and paper.count(">a_claim</td>") == 0
+    # every value that did not pass is printed with its verdict; the full tables are named
+    for text in ("2.5 FAIL", "3.75 finding (FAIL, not gating)", "2.5 (Δ 2.25)", "0.5 (Δ -3.25)"):
+        assert text in paper, text
+    where = re.findall(r"Condensed in print: the full table \((\d+) rows of (\d+) columns\) is Table (\d+) of the "
+                       r"HTML report, section ([0-9.]+) \(Comparison of the runs\)", paper)
+    assert where == [("4", "7", "1", "1.1"), ("8", "4", "3", "1.1")]
+    pytest.importorskip("weasyprint")
+    from pypdf import PdfReader
+    from reports.render import render_document
+    _, pdf = render_document(Document("Print test", [], [], [Section("Scenarios", [sec])], "GEN"), tmp_path)
+    if pdf is None:
+        pytest.skip("WeasyPrint cannot run here")
+    text = " ".join(" ".join(p.extract_text() for p in PdfReader(str(pdf)).pages).split())
+    assert "2.5 FAIL" in text and "3.75 finding" in text and "Condensed in print" in text
+    assert "a_claim" in text and "a_claim 0.5" not in text  # named only
+
+
+def test_a_comparison_where_nothing_passes_everywhere_prints_its_tables_whole():
+    cases = _cases()
+    for case in cases:
+        for r in case["runs"].values():
+            for c in r["metrics"]["claims"] + r["metrics"]["criteria"]:
+                if c["claim_id"] in ("a_claim", "c_crit"):
+                    c.update(verdict="FAIL", passed=False, value=9.0)
+    sec = comparison_section(cases, ["truth", "jsbsim"])
+    assert all(t.printed is None for t in _tables(sec).values())
+    screen, paper = _rendered(sec)
+    assert "Condensed in print" not in paper
+
+
+@pytest.mark.parametrize("missing", ["jsbsim", "baseline"])
+def test_a_verdict_a_run_does_not_have_is_not_folded(missing):
+    cases = _cases()
+    run = cases[1]["runs"]["jsbsim"] if missing == "jsbsim" else cases[0]["runs"]["truth"]
+    run["metrics"]["claims"] = [c for c in run["metrics"]["claims"] if c["claim_id"] != "a_claim"]
+    tables = _tables(comparison_section(cases, ["truth", "jsbsim"]))
+    assert "a_claim" in [r[0] for r in tables["Each run's"].printed.rows]
+    assert any(str(r[0]).startswith("a_claim") for r in tables["Difference table"].printed.rows)
