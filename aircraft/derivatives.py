@@ -26,6 +26,7 @@ UNITS = {
     "c_l_pq": "-", "c_l_qr": "-", "c_m_pr": "-", "c_m_p2": "-", "c_n_pq": "-",
     "alpha_kink_stab_rad": "rad", "c_m_alpha_beyond": "1/s^2",
     "c_y_u": "1/ft", "c_z_u": "1/ft", "c_l_u": "1/s/ft", "c_m_u": "1/s/ft", "c_n_u": "1/s/ft",
+    "z_intercept_fixed_1_s": "1/s",
 }
 
 
@@ -72,6 +73,11 @@ class DerivativeSet:
     atmosphere.speed_derivatives, columns x = (P, Q, R, alpha, beta, de, da, dr) (units of the row per ft/s,
     per rad/s or rad), measured about ``speed_reference``, the extraction point (P, Q, R rad/s, alpha, beta,
     de, da, dr rad). Not coefficients: :meth:`coefficients` leaves them out; JSON keeps them.
+
+    Optional ``z_intercept_fixed_1_s``: the Z equation's constant (1/s) held at this value instead of the
+    c_t sin(alpha0l_stab - alpha0l_body) - c_z_alpha alpha0l_stab that c_z_alpha implies: a changed c_z_alpha then
+    turns the Z row about alpha = 0 (the trim) instead of about the zero-lift angle (controller.model_guard: an
+    identified c_z_alpha, whose estimator's intercept stays the prior's). None (the default): the implied one.
     """
 
     u_bar_fps: float
@@ -118,6 +124,7 @@ class DerivativeSet:
     c_n_u: float | None = None
     speed_state_derivatives: tuple[float, ...] | None = None
     speed_reference: tuple[float, ...] | None = None
+    z_intercept_fixed_1_s: float | None = None
 
     def __post_init__(self):
         for name, size in (("speed_state_derivatives", 40), ("speed_reference", 8)):
@@ -147,8 +154,10 @@ class DerivativeSet:
 
     @property
     def z_intercept_1_s(self) -> float:
-        """Constant of the Z equation (1/s): c_t sin(a0s - a0b) - c_z_alpha a0s."""
+        """Constant of the Z equation (1/s): c_t sin(a0s - a0b) - c_z_alpha a0s (or z_intercept_fixed_1_s when set)."""
         import math
+        if self.z_intercept_fixed_1_s is not None:
+            return self.z_intercept_fixed_1_s
         return self.c_t * math.sin(self.alpha0l_stab_rad - self.alpha0l_body_rad) - self.c_z_alpha * self.alpha0l_stab_rad
 
     def coefficients(self) -> dict[str, float]:

@@ -18,6 +18,8 @@ from aircraft.derivatives import DerivativeSet
 ESTIMATORS = ("filter_error", "least_squares")
 #: the default: the filter error, consistent in turbulence and sensor noise (the study: docs/identification.md)
 DEFAULT_ESTIMATOR = "filter_error"
+#: IdentificationSettings.z_row_pivot: where an identified c_z_alpha turns the law's Z row
+Z_ROW_PIVOTS = ("trim", "zero_lift")
 
 
 @dataclass(frozen=True)
@@ -125,6 +127,13 @@ class IdentificationSettings:
         rejected by the guard (if also beyond dead_fraction of its intact value); within it the
         derivative is taken as 0 (a dead surface; see model_guard).
     guard_max_real_s_1_s: the guard's closed-loop bound on Re s (1/s; model_guard says why 0.003).
+    z_row_pivot: "trim" or "zero_lift": how an identified c_z_alpha enters the law's Z row. Both estimators fit
+        the row as c_z_alpha alpha + b_Z with alpha from the trim (alpha_stab = 0) and b_Z anchored at the prior's
+        intercept (intercept_sd 0.002 1/s): their slope turns the row about the trim. "trim": the law's row does the
+        same (its intercept kept at the prior's: DerivativeSet.z_intercept_fixed_1_s). "zero_lift": the DerivativeSet's
+        own form, c_z_alpha (alpha - alpha0l_stab) + thrust, which turns it about the zero-lift angle (-6.4 deg on
+        the F-16's turn): a fed c_z_alpha 0.2 off the intact moves the law's intercept by 0.02 1/s from the
+        estimator's (measured, JSBSim half elevator: alpha held 0.25 deg low for 0.5 s; docs/identification.md).
     skip_check_fraction: the guard skips its closed-loop check (3.6 ms CPU: 12 LQ solves) when no
         derivative moved more than this fraction of its intact value from the last set that passed it.
     prior_box_sd, airframe_box_sd: the guard rejects a control derivative (model_guard.CONTROL_DERIVATIVES)
@@ -173,6 +182,7 @@ class IdentificationSettings:
     significant_fraction: float = 0.1
     skip_check_fraction: float = 0.02
     guard_max_real_s_1_s: float = 0.003
+    z_row_pivot: str = "zero_lift"
 
     def __post_init__(self):
         if self.estimator not in ESTIMATORS:
@@ -183,6 +193,8 @@ class IdentificationSettings:
             raise ValueError("prior standard deviations must be > 0")
         if min(self.noise_sd) <= 0:
             raise ValueError("noise_sd must be > 0")
+        if self.z_row_pivot not in Z_ROW_PIVOTS:
+            raise ValueError(f"z_row_pivot must be one of {', '.join(Z_ROW_PIVOTS)}, got {self.z_row_pivot!r}")
         if self.prior_box_sd <= 0 or self.airframe_box_sd <= 0:
             raise ValueError("prior_box_sd and airframe_box_sd must be > 0")
         if min(self.update_every_steps, self.detector_window_steps, self.solve_every_steps) < 1:

@@ -21,7 +21,9 @@ kinematic terms are taken as known)::
 
 The b_i are intercepts (nuisance parameters): they absorb what the reduced model does not carry
 (JSBSim's trim offsets, the pitch row's c_m_0 - c_m_t and the Z row's intercept) so that those do
-not bias the derivatives. They are never fed to the law (the design model keeps the prior's).
+not bias the derivatives. They are never fed to the law. The design model keeps the prior's pitch intercept; its
+Z intercept follows a fed c_z_alpha about the zero-lift angle (DerivativeSet.z_intercept_1_s) unless
+IdentificationSettings.z_row_pivot is "trim" (then it too stays the prior's, as the fit assumes).
 
 Rates, by the midpoint rule (no differentiator): between two measurements,
 y_k = (x_k - x_{k-1}) / dt - (k(x_k) + k(x_{k-1})) / 2 and phi_k = (phi(x_k) + phi(x_{k-1})) / 2,

@@ -147,6 +147,8 @@ class IdentifiedModel:
         self._radius_bound = max(1.0 + MARGINAL, math.exp(self.cfg.guard_max_real_s_1_s * settings.dt_s))
         self.accepted_set = prior
         self._provenance = dataclasses.replace(prior.provenance, method="on-line identification (controller.identification)")
+        # IdentificationSettings.z_row_pivot "trim": the law's Z intercept stays the prior's whatever c_z_alpha is fed
+        self._z_fixed = prior.z_intercept_1_s if self.cfg.z_row_pivot == "trim" else None
         cfg = self.cfg
         self._box = {}  # name -> (intact value, box in prior sd, bound): the plausibility rule of candidate()
         for name in DERIVATIVES:
@@ -227,6 +229,8 @@ class IdentifiedModel:
         out.__dict__.update(start.__dict__)
         out.__dict__.update(fed)
         out.__dict__["provenance"] = self._provenance
+        if self._z_fixed is not None:
+            out.__dict__["z_intercept_fixed_1_s"] = self._z_fixed
         return out
 
     def _packed(self, d: DerivativeSet) -> np.ndarray:

@@ -142,6 +142,42 @@ def test_guard_plausibility_box_is_wider_for_the_airframe_than_for_the_controls(
     assert model.candidate(dict(values, c_m_de=2.9 * cmde), sd, "pitch")[1].accepted  # 3.8 prior sd
 
 
+def test_identified_z_slope_turns_the_law_z_row_about_the_trim_or_the_zero_lift_angle(derivatives, trim,
+                                                                                       derivatives_for):
+    """Both estimators fit the Z row as c_z_alpha alpha + b_Z, alpha from the trim and b_Z held at the prior's
+    intercept: an identified slope turns their row about alpha_stab = 0. z_row_pivot "trim": the law's row turns
+    there too (its W/U rate at the trim state is the intact set's, in the design kernel's packed set as well);
+    "zero_lift": DerivativeSet's own c_z_alpha (alpha - alpha0l_stab), which moves it by -dc_z_alpha alpha0l_stab
+    at the trim. A bad value is refused."""
+    from controller import design_kernel
+    from controller.ident_settings import IdentificationSettings
+    state = TruthModelPlant(derivatives_for).reset(trim)
+    settings = ControllerSettings(failure_knowledge="identified")
+    values = {n: getattr(derivatives, n) for n in DERIVATIVES}
+    sd = {n: 0.01 * abs(v) + 1e-6 for n, v in values.items()}
+    dz = -0.2 * derivatives.c_z_alpha  # the JSBSim half elevator's filter: -0.93 against the intact -1.13
+    x, th, ph, u = state.fast_state, state.theta_stab_rad, state.phi_stab_rad, state.surfaces_rad
+    alpha6 = (x[0], x[1], x[2], x[3] + math.radians(6.0), x[4])
+    assert x[3] == pytest.approx(0.0, abs=1e-12)  # the trim is alpha_stab = 0
+    w_dot = {}
+    for pivot in ("trim", "zero_lift"):
+        model = IdentifiedModel(derivatives, HorizonLQ(settings), settings, IdentificationSettings(z_row_pivot=pivot))
+        assert model.offer(dict(values, c_z_alpha=values["c_z_alpha"] + dz), sd, state, False, ("pitch",)).accepted
+        law_set = model.accepted_set
+        assert law_set.c_z_alpha == values["c_z_alpha"] + dz
+        w_dot[pivot] = [reduced_model.fast_dynamics(law_set, xx, th, ph, u)[3]
+                        - reduced_model.fast_dynamics(derivatives, xx, th, ph, u)[3] for xx in (x, alpha6)]
+        packed = design_kernel.pack(law_set)[design_kernel.Z_INTERCEPT]
+        assert packed == law_set.z_intercept_1_s
+    assert derivatives.alpha0l_stab_rad < -0.05  # the zero-lift angle is well away from the trim
+    assert w_dot["trim"][0] == 0.0
+    assert w_dot["trim"][1] == pytest.approx(dz * math.radians(6.0), rel=1e-9)
+    assert w_dot["zero_lift"][0] == pytest.approx(-dz * derivatives.alpha0l_stab_rad, rel=1e-9)
+    assert w_dot["zero_lift"][1] == pytest.approx(dz * (math.radians(6.0) - derivatives.alpha0l_stab_rad), rel=1e-9)
+    with pytest.raises(ValueError, match="z_row_pivot must be one of trim, zero_lift, got 'alpha0'"):
+        IdentificationSettings(z_row_pivot="alpha0")
+
+
 def test_identified_mode_round_trips_and_bad_mode_is_rejected(tmp_path, capsys):
     s = scenario.resolve("vv-roll-rudder-loss-unknown")
     raw = scenario.to_raw(s)
