@@ -169,13 +169,35 @@ def table_for(rows: list[dict], plants: list[str], caption: str, with_figure: bo
                                    for p, cell in row["cells"].items() if cell and cell.get("note")))
         line.append(c.get("description", "") + (": " + "; ".join(notes) if notes else ""))
         body.append(line)
+    printed = [_condensed(line, several, bool(with_figure), len(plants)) for line in body]
+    fold_lines = []
     for label, items in folded.items():
         text = f"{len(items)} PASS on every plant ({' | '.join(plants)})" + (f", {label}" if several else "")
         body.append(([label] if several else []) + [Cell("folded", PASS)] + [""] * (len(header) - 2 - several) +
                     [Cell(f"{text}: " + "; ".join(items), PASS)])
+        fold_lines.append(f"{text}: " + "; ".join(items) + ".")
     widths = ([10] if several else []) + [16] + ([7] if with_figure else []) + [6, 8] * len(plants) + [8]
     widths.append(max(20, 100 - sum(widths)))
-    return Table(header, body, caption, widths=widths)
+    if not fold:
+        return Table(header, body, caption, widths=widths)
+    print_header = (["run"] if several else []) + ["claim"] + [f"{p}: measured, verdict" for p in plants] + \
+        ["threshold", "what is judged: what happened"]
+    print_widths = ([12] if several else []) + [17] + [13] * len(plants) + [8]
+    print_widths.append(100 - sum(print_widths))
+    return Table(header, body, caption, widths=widths,
+                 printed=Table(print_header, printed, widths=print_widths,
+                               note=" ".join(["Folded:"] + fold_lines) if fold_lines else ""))
+
+
+def _condensed(line: list, several: bool, with_figure: bool, n_plants: int) -> list:
+    """A verdict row in print: the paper figure (or category) beside the claim's name, each plant's
+    measured value and verdict in one cell (the same words), the threshold and what happened."""
+    at = int(several)
+    claim, figure = line[at], (line[at + 1] if with_figure else "")
+    plant_cells = line[at + 1 + with_figure:at + 1 + with_figure + 2 * n_plants]
+    merged = [Cell(f"{value.text} {verdict.text}" if value.text != "—" else verdict.text, verdict.css)
+              for value, verdict in zip(plant_cells[::2], plant_cells[1::2])]
+    return line[:at] + [f"{claim} ({figure})" if figure else claim] + merged + line[-2:]
 
 
 def banner_line(group: str, rows: list[dict], plants: list[str]) -> BannerLine:

@@ -103,3 +103,27 @@ def test_a_verdict_a_run_does_not_have_is_not_folded(missing):
     tables = _tables(comparison_section(cases, ["truth", "jsbsim"]))
     assert "a_claim" in [r[0] for r in tables["Each run's"].printed.rows]
     assert any(str(r[0]).startswith("a_claim") for r in tables["Difference table"].printed.rows)
+
+
+def test_a_scenarios_verdict_table_prints_value_and_verdict_in_one_cell_and_its_folded_rows_as_a_line():
+    from reports import verdicts
+    rows = verdicts.rows_for(_cases(), ["truth", "jsbsim"], "criteria")
+    table = verdicts.table_for(rows, ["truth", "jsbsim"], "General criteria.", "category", fold=True)
+    # the HTML's table as before: run, claim, category, measured + verdict per plant, threshold, what happened;
+    # the folded rows as rows
+    assert len(table.header) == 9 and [r[1].text if hasattr(r[1], "text") else r[1] for r in table.rows] == \
+        ["d_crit", "folded", "folded"]
+    printed = table.printed
+    assert printed.header == ["run", "claim", "truth: measured, verdict", "jsbsim: measured, verdict", "threshold",
+                              "what is judged: what happened"]
+    assert sum(printed.widths) == 100
+    (row,) = printed.cells()  # only the row that did not pass; the folded ones in the note
+    assert [c.text for c in row[:4]] == ["alpha-pulse", "d_crit", "3.75 finding (FAIL, not gating)", "0.0625 PASS"]
+    assert [c.css for c in row[2:4]] == ["warn", "pass"]
+    assert "Folded: 1 PASS on every plant (truth | jsbsim), alpha-pulse: c_crit 0.75 | 0.75 deg." in printed.note
+    assert "alpha-pulse+law=lqr: c_crit 0.75 | 0.75 deg; d_crit 0.5 | 0.0625 deg." in printed.note
+    assert verdicts.table_for(rows, ["truth", "jsbsim"], "t", "category").printed is None  # not folded: whole
+    claims = verdicts.table_for(verdicts.rows_for(_cases(), ["truth", "jsbsim"], "claims"), ["truth", "jsbsim"],
+                                "Claims.", True, fold=True)
+    cells = claims.printed.cells()
+    assert [(c[1].text, c[3].text) for c in cells] == [("b_claim", "2.5 FAIL")]  # (paper figure "": no brackets)
