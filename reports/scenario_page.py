@@ -21,15 +21,20 @@ from reports.verdicts import fmt as _fmt
 
 
 def agreement_table(truth: dict, jsb: dict) -> Table:
-    rows = []
+    rows, channels, largest = [], [], []
     for col, label in figures.DIFF_CHANNELS:
         t, d = figures.diff_series(truth["df"], jsb["df"], col)
         if len(d):
             i = int(np.argmax(np.abs(d)))
             rows.append([_plain(label), Cell(_fmt(math.sqrt(float(np.mean(d * d)))), num=True),
                          Cell(_fmt(abs(d[i])), num=True), Cell(f"{t[i]:.2f}", num=True)])
+            channels.append(_plain(label))
+            largest.append(Cell(f"{_fmt(abs(d[i]))} ({t[i]:.2f} s)", num=True))
+    # in print one row: each channel's largest difference and its time (the RMS in the HTML)
+    printed = Table(channels, [largest], note="In print: each channel's largest |difference| and its time; the RMS "
+                    "differences in the HTML report.") if rows else None
     return Table(["channel", "RMS difference", "max |difference|", "time of max (s)"], rows,
-                 f"Plant agreement, JSBSim − truth ({truth['label']}).")
+                 f"Plant agreement, JSBSim − truth ({truth['label']}).", printed=printed)
 
 
 def scenario_runs(scen_cases: list[dict], plants: list[str]) -> list[dict]:

@@ -137,13 +137,19 @@ def trajectory_section(runs: list[dict]) -> Section | None:
     by_label: dict[str, dict] = {}
     for r in chosen:
         by_label.setdefault(r["label"], {})[r["plant"]] = r
-    rows = []
+    rows, largest = [], []
     for label, plants in by_label.items():
         if "truth" in plants and "jsbsim" in plants:
-            rows += _agreement_rows(plants["truth"], plants["jsbsim"])
+            agreement = _agreement_rows(plants["truth"], plants["jsbsim"])
+            rows += agreement
+            largest.append([agreement[0][0]] + [Cell(f"{row[3].text} ({row[4].text} s)") for row in agreement])
     if rows:
+        channels = [label for _, label in TRAJECTORY] + ["horizontal position (ft)"]
         sec.add(Table(["run", "channel", "RMS difference", "max |difference|", "time of max (s)"], rows,
-                      caption="Plant agreement along the trajectory, JSBSim − truth (heading wrapped)"))
+                      caption="Plant agreement along the trajectory, JSBSim − truth (heading wrapped)",
+                      printed=Table(["run"] + [f"{c}: max |difference| (time)" for c in channels], largest,
+                                    note="In print: one row per run, each channel's largest |difference| and its "
+                                         "time; the RMS differences in the HTML report.")))
     # figures where a reviewer must look (a plant left the truth model's condition), or the one case given
     drawn = [label for label, plants in by_label.items()
              if len(by_label) == 1 or any((_verdict(r) or {}).get("verdict") == "FAIL" for r in plants.values())]

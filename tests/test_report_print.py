@@ -127,3 +127,38 @@ def test_a_scenarios_verdict_table_prints_value_and_verdict_in_one_cell_and_its_
                                 "Claims.", True, fold=True)
     cells = claims.printed.cells()
     assert [(c[1].text, c[3].text) for c in cells] == [("b_claim", "2.5 FAIL")]  # (paper figure "": no brackets)
+
+
+def _flown(label, plant, wobble):
+    """A 2-s run's history with the plant-difference and trajectory channels; ``wobble`` scales its differences."""
+    import numpy as np
+    t = np.arange(0.0, 2.0, 0.01)
+    cols = {"t_s": t, "mach": np.full_like(t, 0.7)}
+    for k, col in enumerate(["phi_deg", "p_stab_rad_s", "q_rad_s", "r_stab_rad_s", "alpha_stab_deg", "beta_deg",
+                             "psi_deg", "gamma_deg", "tas_fps", "altitude_ft", "north_ft", "east_ft"]):
+        cols[col] = (k + 1.0) * t + wobble * np.sin((k + 1) * t) + (15000.0 if col == "altitude_ft" else 0.0) \
+            + (700.0 if col == "tas_fps" else 0.0)
+    run = _run(label, plant, [], [_verdict("truth_model_hypothesis", 1.0, "PASS")])
+    return dict(run, df=pd.DataFrame(cols))
+
+
+def test_the_agreement_tables_print_each_channels_largest_difference_and_its_time():
+    import numpy as np
+    from reports import scenario_page, trajectory
+    truth, jsb = _flown("a", "truth", 0.0), _flown("a", "jsbsim", 0.5)
+    table = scenario_page.agreement_table(truth, jsb)
+    assert len(table.rows) == 6 and table.header[1] == "RMS difference"  # the HTML's, as before
+    (row,) = table.printed.cells()
+    assert table.printed.header == [r[0] for r in table.rows]
+    for cell, full in zip(row, table.cells()):
+        assert cell.text == f"{full[2].text} ({full[3].text} s)"
+    d = 0.5 * np.sin(np.arange(0.0, 2.0, 0.01))  # bank: jsbsim - truth
+    assert row[0].text.startswith(format(np.abs(d).max(), ".4g"))
+    sec = trajectory.trajectory_section([truth, jsb, _flown("b", "truth", 0.0), _flown("b", "jsbsim", 0.25)])
+    agreement = next(b for b in sec.blocks if isinstance(b, Table) and b.caption.startswith("Plant agreement"))
+    assert len(agreement.rows) == 14 and agreement.printed is not None
+    assert [r[0] for r in agreement.printed.rows] == ["a", "b"] and len(agreement.printed.header) == 8
+    for k, (label, rows) in enumerate((("a", agreement.rows[:7]), ("b", agreement.rows[7:]))):
+        assert [c.text for c in agreement.printed.cells()[k][1:]] == [f"{r[3].text} ({r[4].text} s)" for r in rows]
+    _, paper = _rendered(Section("Trajectory", [agreement]))
+    assert "Condensed in print: the full table (14 rows of 5 columns)" in paper
