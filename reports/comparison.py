@@ -73,8 +73,16 @@ def comparison_section(scen_cases: list[dict], plants: list[str]) -> Section:
         else:
             kept.append(row)
     header = ["claim", "group"] + [f"{c['label']} · {p}" for c, p, _ in series] + ["threshold"]
-    sec.add(Table(header, rows, "Each run's verdicts (measured value and verdict).",
-                  printed=Table(header, kept, note=_folded_note(folded, "row")) if folded else None))
+    # in print not repeated: what did not pass is in the scenario's verdict tables (value, what happened) and
+    # in the difference table (each run's value side by side); what passes everywhere is named under the latter
+    n_kept, n_folded = len(kept), sum(len(v) for v in folded.values())
+    note = "Not repeated in print: " + (
+        f"the {n_kept} verdict{'s' * (n_kept != 1)} that did not pass on every run and plant are in this scenario's "
+        "verdict tables above, with the measured values and what happened, and side by side in the difference "
+        "table below" if n_kept else "no verdict failed") + \
+        (f"; the {n_folded} that pass on every run and plant are named under the difference table." if n_folded
+         else ".")
+    sec.add(Table(header, rows, "Each run's verdicts (measured value and verdict).", printed=Table([], [], note=note)))
     setting_plants = {}  # (run, setting, baseline, this) -> plants
     for case in others:
         for p in plants:

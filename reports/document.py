@@ -45,6 +45,22 @@ class Table:
         return [[c if isinstance(c, Cell) else Cell(str(c)) for c in row] for row in self.rows]
 
 
+def constant_columns_folded(table: Table) -> Table | None:
+    """The table's print form without the columns in which every row has the same plain text (no PASS/FAIL/
+    finding colour but a PASS one): a line under it names each with its value ("The same in every row:
+    control power stock; ..."); None when no column is constant or the table has fewer than 3 rows."""
+    cells = table.cells()
+    if len(cells) < 3:
+        return None
+    same = [j for j in range(len(table.header))
+            if len({(row[j].text, row[j].css) for row in cells}) == 1 and cells[0][j].css in (INFO, PASS)]
+    if not same or len(same) == len(table.header):
+        return None
+    keep = [j for j in range(len(table.header)) if j not in same]
+    note = "The same in every row: " + "; ".join(f"{table.header[j]} {cells[0][j].text}" for j in same) + "."
+    return Table([table.header[j] for j in keep], [[row[j] for j in keep] for row in cells], note=note)
+
+
 @dataclass
 class Mark:
     """A figure's verdict mark: the worst of the verdicts judged on what the figure draws (kind: PASS,

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from reports.document import FAIL, INFO, Cell, Section, Table
+from reports.document import FAIL, INFO, Cell, Section, Table, constant_columns_folded
 from reports.sections import section_builder
 
 SURFACES = (("de", "elevator"), ("da", "aileron"), ("dr", "rudder"))
@@ -93,6 +93,7 @@ def plant_section(runs: list[dict]) -> Section | None:
                "elevator: on limit / peak °/s", "aileron", "rudder"], rows,
               caption="Plant options and time on the hardware rate limits"),
     ]
+    blocks[-1].printed = constant_columns_folded(blocks[-1])
     by_key = {(r["scenario"], r["plant"]): r for r in runs}
     ablation = []
     for (name, plant), r in sorted(by_key.items()):

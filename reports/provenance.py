@@ -7,7 +7,7 @@ from __future__ import annotations
 import math
 import platform
 
-from reports.document import FAIL, PASS, Cell, Section, Table
+from reports.document import FAIL, PASS, Cell, Section, Table, constant_columns_folded
 from reports.runs import settings_of
 from reports.verdicts import fmt as _fmt
 
@@ -26,9 +26,11 @@ def provenance_section(runs: list[dict], cases: list[dict], plants: list[str]) -
                  Cell(_fmt(r["info"].get("wall_s", float("nan")), ".2f"), num=True),
                  r["info"]["scenario"].get("source", ""), r["info"].get("scenario_sha256", "")[:12], str(r["path"])]
                 for r in runs]
+    runs_table = Table(["run", "plant", "status", "wall time (s)", "scenario source", "scenario SHA-256", "folder"],
+                       run_rows, "The runs.")
+    runs_table.printed = constant_columns_folded(runs_table)
     sec.add(Section("Versions and runs", [Table(["", "value"], prov, "Software versions recorded by the runs."),
-                                          Table(["run", "plant", "status", "wall time (s)", "scenario source",
-                                                 "scenario SHA-256", "folder"], run_rows, "The runs.")]))
+                                          runs_table]))
     per_run = [(r, settings_of(r["info"])) for r in runs]
     keys = list(dict.fromkeys(k for _, s in per_run for k in s))
     common, differ = [], []

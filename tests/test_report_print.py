@@ -49,20 +49,25 @@ def _rendered(section):
 
 
 def test_the_comparison_tables_fold_in_print_what_passes_everywhere_and_keep_every_other_value(tmp_path):
-    sec = comparison_section(_cases(), ["truth", "jsbsim"])
+    from reports.scenario_page import scenario_pages
+    page, _ = scenario_pages("alpha-pulse", _cases(), ["truth", "jsbsim"], figs=[])
+    sec = page.subsections()[-1]
+    assert sec.title == "Comparison of the runs"
     tables = _tables(sec)
     verdicts, differences = tables["Each run's"], tables["Difference table"]
     # the HTML's tables: every verdict row (4) and every (verdict, plant) row (8), as before
     assert [r[0] for r in verdicts.rows] == ["a_claim", "b_claim", "c_crit", "d_crit"]
     assert len(differences.rows) == 8
-    # print: the rows with something not passing, whole; the rest named
-    assert [r[0] for r in verdicts.printed.rows] == ["b_claim", "d_crit"]
-    assert verdicts.printed.header == verdicts.header
-    assert "paper claims: a_claim; general criteria: c_crit." in verdicts.printed.note
+    # print: each run's verdicts not repeated (the scenario's verdict tables and the difference table hold them);
+    # the difference table keeps the rows with something not passing, whole, and names the rest
+    assert verdicts.printed.rows == [] and verdicts.printed.header == []
+    assert "the 2 verdicts that did not pass on every run and plant are in this scenario's verdict tables" in \
+        verdicts.printed.note and "the 2 that pass on every run and plant are named" in verdicts.printed.note
     assert [(r[0].split(" ")[0], r[1]) for r in differences.printed.rows] == \
         [("b_claim", "truth"), ("b_claim", "jsbsim"), ("d_crit", "truth"), ("d_crit", "jsbsim")]
     assert "the 2 verdicts that pass on every run and plant" in differences.printed.note
-    screen, paper = _rendered(sec)
+    assert "paper claims: a_claim; general criteria: c_crit." in differences.printed.note
+    screen, paper = _rendered(page)
     assert "Folded in print" not in screen and "Condensed in print" not in screen
     assert screen.count(">a_claim</td>") == 1 and paper.count(">a_claim</td>") == 0
     # every value that did not pass is printed with its verdict; the full tables are named
@@ -70,29 +75,30 @@ def test_the_comparison_tables_fold_in_print_what_passes_everywhere_and_keep_eve
         assert text in paper, text
     where = re.findall(r"Condensed in print: the full table \((\d+) rows of (\d+) columns\) is Table (\d+) of the "
                        r"HTML report, section ([0-9.]+) \(Comparison of the runs\)", paper)
-    assert where == [("4", "7", "1", "1.1"), ("8", "4", "3", "1.1")]
+    assert where == [("4", "7", "3", "1.1.2"), ("8", "4", "5", "1.1.2")]
     pytest.importorskip("weasyprint")
     from pypdf import PdfReader
     from reports.render import render_document
-    _, pdf = render_document(Document("Print test", [], [], [Section("Scenarios", [sec])], "GEN"), tmp_path)
+    _, pdf = render_document(Document("Print test", [], [], [Section("Scenarios", [page])], "GEN"), tmp_path)
     if pdf is None:
         pytest.skip("WeasyPrint cannot run here")
     text = " ".join(" ".join(p.extract_text() for p in PdfReader(str(pdf)).pages).split())
     assert "2.5 FAIL" in text and "3.75 finding" in text and "Condensed in print" in text
-    assert "a_claim" in text and "a_claim 0.5" not in text  # named only
+    assert "a_claim" in text and "a_claim 0.5 |" in text  # folded with its values in the scenario's claims
 
 
-def test_a_comparison_where_nothing_passes_everywhere_prints_its_tables_whole():
+def test_a_comparison_where_nothing_passes_everywhere_prints_its_difference_table_whole():
     cases = _cases()
     for case in cases:
         for r in case["runs"].values():
             for c in r["metrics"]["claims"] + r["metrics"]["criteria"]:
                 if c["claim_id"] in ("a_claim", "c_crit"):
                     c.update(verdict="FAIL", passed=False, value=9.0)
-    sec = comparison_section(cases, ["truth", "jsbsim"])
-    assert all(t.printed is None for t in _tables(sec).values())
-    screen, paper = _rendered(sec)
-    assert "Condensed in print" not in paper
+    tables = _tables(comparison_section(cases, ["truth", "jsbsim"]))
+    assert tables["Difference table"].printed is None
+    assert tables["Each run's"].printed.note == "Not repeated in print: the 4 verdicts that did not pass on every " \
+        "run and plant are in this scenario's verdict tables above, with the measured values and what happened, " \
+        "and side by side in the difference table below."
 
 
 @pytest.mark.parametrize("missing", ["jsbsim", "baseline"])
@@ -101,7 +107,7 @@ def test_a_verdict_a_run_does_not_have_is_not_folded(missing):
     run = cases[1]["runs"]["jsbsim"] if missing == "jsbsim" else cases[0]["runs"]["truth"]
     run["metrics"]["claims"] = [c for c in run["metrics"]["claims"] if c["claim_id"] != "a_claim"]
     tables = _tables(comparison_section(cases, ["truth", "jsbsim"]))
-    assert "a_claim" in [r[0] for r in tables["Each run's"].printed.rows]
+    assert "the 1 that pass on every run and plant" in tables["Each run's"].printed.note  # c_crit alone
     assert any(str(r[0]).startswith("a_claim") for r in tables["Difference table"].printed.rows)
 
 
@@ -162,3 +168,22 @@ def test_the_agreement_tables_print_each_channels_largest_difference_and_its_tim
         assert [c.text for c in agreement.printed.cells()[k][1:]] == [f"{r[3].text} ({r[4].text} s)" for r in rows]
     _, paper = _rendered(Section("Trajectory", [agreement]))
     assert "Condensed in print: the full table (14 rows of 5 columns)" in paper
+
+
+def test_columns_the_same_in_every_row_are_named_once_under_the_printed_table():
+    from reports.document import FAIL, PASS, Cell, constant_columns_folded
+    rows = [[f"run-{i}", "stock", Cell("completed", PASS), Cell("late", FAIL), Cell(f"{i}.5", num=True)]
+            for i in range(4)]
+    table = Table(["run", "control power", "status", "flag", "value"], rows, "Runs.")
+    printed = constant_columns_folded(table)
+    # a column the same in every row goes to the note, unless coloured as a FAIL (or finding): that stays in sight
+    assert printed.header == ["run", "flag", "value"]
+    assert [c.text for c in printed.cells()[3]] == ["run-3", "late", "3.5"] and printed.cells()[0][1].css == FAIL
+    assert printed.note == "The same in every row: control power stock; status completed."
+    assert constant_columns_folded(Table(table.header, rows[:2], "Two rows.")) is None
+    rows[1][1] = "tripled"
+    assert constant_columns_folded(Table(table.header, rows, "Runs.")).header == ["run", "control power", "flag",
+                                                                                  "value"]
+    _, paper = _rendered(Section("Plant", [Table(table.header, rows, "Runs.", printed=constant_columns_folded(
+        Table(table.header, rows, "Runs.")))]))
+    assert "The same in every row: status completed. Condensed in print: the full table (4 rows of 5 columns)" in paper
