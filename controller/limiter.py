@@ -18,15 +18,34 @@ attenuate a command (by default up to cancelling it), not replace it by an arbit
 Without that bound (the paper states none), a 50 % elevator loss in the alpha pulse made
 eps_alpha run away to -38 deg over 1.3 s and drove both plants out of the envelope.
 
-If no eps satisfies the constraints (the current state alone forces a violation), the
-least-violation problem min sum_k s_k s.t. |rates0 + V eps|_k <= L + s_k, s >= 0 is solved
-first and the main LP is re-solved with the per-row bounds L + s_k*: status
-"least_violation". Per row, so that a violation eps cannot influence (typically later in
-the horizon, where V is small) loosens only its own row, not the step-0 rates.
+If no eps satisfies the constraints over the horizon, the fallback keeps only the first step's
+three rows, the rates of the move the law applies (status "first_step"):
 
-Solving (settings.direct, default): both problems are taken to CVXPY's canonical data once
-(controller.lp_canonical) and each step is solved by DAQP's own API (the least-violation LP
-presolved: only the rows eps can violate keep their slack); when DAQP gives no verdict,
+    minimize   sum_i x_i / max(|r_i|, floor_i)
+    subject to -L <= rates0_0 + V_0 eps <= L                 (3 actuators, step 0: 6 rows)
+               -x <= eps <= x <= eps_max
+
+The least violation of those three rows, min sum_j s_j s.t. |rates0_0 + V_0 eps|_j <= L + s_j,
+s >= 0, |eps| <= eps_max, is solved first; where it is above zero (more than FEASIBILITY_MARGIN: not
+even the first step's rates can be met within the relaxation bound) the LP above takes the per-row
+bounds L + s_j* (status "least_violation"). The later steps' rows are not enforced on such a
+step; max_violation_rad_s still reports the whole horizon's.
+
+This departs from Sec. IV E, which enforces the rates "for the entire 20-step horizon" and says
+nothing of the infeasible case. Measured (docs/results.md, alpha pulse with half the elevator, the
+failure told): a constant eps moves the first step's elevator rate by -825 rad/s per rad of
+eps_alpha and the second's and third's by -8.7 and +78, so when the LQ plans a ramp at the limit
+over steps 1 and 2 no eps meets both; the least violation of all 60 rows (the fallback before) then
+pinned eps_alpha where steps 1 and 2 sit on the limit, which put the applied move at ~0 rad/s, step
+after step (the elevator held for 0.2 s while alpha fell through its model), and borrowed eps_P and
+eps_beta to their bounds for ~1e-3 rad/s of step 1's rate (roll coupling 0.064 rad/s); the LQ's
+unrelaxed first move grew to -26 rad/s until eps_alpha reached its bound and the held demand came
+out (commanded elevator rate -6.3 rad/s). Keeping the rows of steps 0 and 1 did worse (90.8 rad/s),
+of steps 0-4 the same as all 20. The first step's rows alone let the LQ's move through now, rate-limited
+(the elevator at -1 rad/s from 2.41 s, 1.00 rad/s peak); the horizon is re-planned at the next step.
+
+Solving (settings.direct, default): the three problems are taken to CVXPY's canonical data once
+(controller.lp_canonical) and each step is solved by DAQP's own API; when DAQP gives no verdict,
 ``problem.solve()`` with settings.solver (then HiGHS) decides, counted in ``direct_fallbacks``.
 direct=False: ``problem.solve()`` only. The law calls ``limit`` (the inactive test first, on the
 (N, 3) rates; the commands' norms only when the LP is needed).
@@ -59,7 +78,8 @@ class LimiterError(RuntimeError):
 @dataclass(frozen=True)
 class LimiterResult:
     """eps: (3,) change to the reference (P rad/s, alpha rad, beta rad).
-    status: "disabled", "inactive" (eps = 0 feasible), "optimal", "least_violation".
+    status: "disabled", "inactive" (eps = 0 feasible), "optimal" (the horizon's rates met), "first_step"
+    (no eps meets the horizon's: the first step's met) or "least_violation" (not even the first step's).
     max_violation_rad_s: max predicted |rate| - limit after relaxation (<= 0 when satisfied).
     solve_ms: wall time spent in CVXPY (0 when no solve was needed)."""
 
@@ -89,25 +109,45 @@ class CommandLimiter:
                                   [pred <= self.bounds, pred >= -self.bounds, self.eps <= self.x, -self.x <= self.eps,
                                    self.x <= self.eps_max])
         assert self.problem.is_dcp(dpp=True)
-        self.slack = cp.Variable(rows, name="violation")  # s >= 0 as a constraint: keeps its canonical column
+        # the fallback (module docstring): the first step's three rows, parameters of their own
+        self.v_first = cp.Parameter((3, 3), name="rate_sensitivity_first_step")
+        self.rates0_first = cp.Parameter(3, name="predicted_rates_first_step")
+        self.bounds_first = cp.Parameter(3, nonneg=True, name="rate_bounds_first_step")
+        self.eps_first = cp.Variable(3, name="eps_first_step")
+        self.x_first = cp.Variable(3, name="x_first_step")
+        pred_first = self.rates0_first + self.v_first @ self.eps_first
+        self.first_step = cp.Problem(cp.Minimize(self.weights @ self.x_first),
+                                     [pred_first <= self.bounds_first, pred_first >= -self.bounds_first,
+                                      self.eps_first <= self.x_first, -self.x_first <= self.eps_first,
+                                      self.x_first <= self.eps_max])
+        assert self.first_step.is_dcp(dpp=True)
+        self.slack = cp.Variable(3, name="violation")  # s >= 0 as a constraint: keeps its canonical column
         self.eps_lv = cp.Variable(3, name="eps_least_violation")
-        pred_lv = self.rates0 + self.v @ self.eps_lv
+        pred_lv = self.rates0_first + self.v_first @ self.eps_lv
         self.least_violation = cp.Problem(cp.Minimize(cp.sum(self.slack)),
-                                          [pred_lv <= self.bounds + self.slack, pred_lv >= -self.bounds - self.slack,
+                                          [pred_lv <= self.bounds_first + self.slack,
+                                           pred_lv >= -self.bounds_first - self.slack,
                                            self.eps_lv <= self.eps_max, -self.eps_max <= self.eps_lv, self.slack >= 0])
         assert self.least_violation.is_dcp(dpp=True)
         self.main_parameters = (self.v, self.rates0, self.weights, self.bounds, self.eps_max)
-        self.lv_parameters = (self.v, self.rates0, self.bounds, self.eps_max)
+        self.first_parameters = (self.v_first, self.rates0_first, self.weights, self.bounds_first, self.eps_max)
+        self.lv_parameters = (self.v_first, self.rates0_first, self.bounds_first, self.eps_max)
         self._floor = np.asarray(settings.command_floor, dtype=float)
         self._limit_bounds = np.full(rows, settings.rate_limit_rad_s)  # the main LP's bounds, shared: read-only
         self._limit_bounds.setflags(write=False)
+        self._limit_first = np.full(3, settings.rate_limit_rad_s)  # the first-step LP's bounds: read-only
+        self._limit_first.setflags(write=False)
         self._warm_up(rows)
         lp_kernels.warm_up()
         self.main_direct = CanonicalLP(self.problem, self.main_parameters, (self.eps,)) if settings.direct else None
-        self.lv_direct = CanonicalLP(self.least_violation, self.lv_parameters, (self.slack, self.eps_lv),
-                                     presolve=True) if settings.direct else None
+        self.first_direct = CanonicalLP(self.first_step, self.first_parameters, (self.eps_first,)) \
+            if settings.direct else None
+        self.lv_direct = CanonicalLP(self.least_violation, self.lv_parameters, (self.slack, self.eps_lv)) \
+            if settings.direct else None
         self.main_slices = self.main_direct.slices((self.eps,)) if settings.direct else None
+        self.first_slices = self.first_direct.slices((self.eps_first,)) if settings.direct else None
         self.lv_slices = self.lv_direct.slices((self.slack, self.eps_lv)) if settings.direct else None
+        self.direct_problems = tuple(d for d in (self.main_direct, self.first_direct, self.lv_direct) if d is not None)
 
     def _warm_up(self, rows: int) -> None:
         """Solve both problems once so CVXPY's one-time compilation is not paid in the loop."""
@@ -116,7 +156,10 @@ class CommandLimiter:
         self.weights.value = np.ones(3)
         self.bounds.value = np.ones(rows)
         self.eps_max.value = np.ones(3)
-        for problem in (self.problem, self.least_violation):
+        self.v_first.value = np.eye(3)
+        self.rates0_first.value = np.zeros(3)
+        self.bounds_first.value = np.ones(3)
+        for problem in (self.problem, self.first_step, self.least_violation):
             self._solve(problem, 0.0)
 
     def _solve(self, problem: cp.Problem, t_s: float) -> None:
@@ -208,16 +251,23 @@ class CommandLimiter:
         verdict, found = self._run(self.problem, self.main_direct, self.main_slices, self.main_parameters,
                                    (sens, rates0, weights, bounds, eps_max), (self.eps,), t_s)
         status = "optimal"
-        if verdict == "infeasible":
-            status = "least_violation"
+        if verdict == "infeasible":  # no eps meets the horizon's rows: the first step's (module docstring)
+            rates_first, sens_first = rates0[:3], sens[:3]  # (3N,) is step-major: step 0's de, da, dr
+            # the least violation first: always feasible, so DAQP never has to prove the first step's LP
+            # infeasible (it cycled on 2 of 21 such steps recorded; tests/test_lp_direct.py)
             verdict_lv, found_lv = self._run(self.least_violation, self.lv_direct, self.lv_slices, self.lv_parameters,
-                                             (sens, rates0, bounds, eps_max), (self.slack, self.eps_lv), t_s)
+                                             (sens_first, rates_first, self._limit_first, eps_max),
+                                             (self.slack, self.eps_lv), t_s)
             if verdict_lv != "optimal":
                 raise LimiterError(f"least-violation LP ended {verdict_lv} at t={t_s:.3f} s")
             slack, eps_lv = found_lv
-            bounds = limit + np.maximum(slack, 0.0) + FEASIBILITY_MARGIN
-            verdict, found = self._run(self.problem, self.main_direct, self.main_slices, self.main_parameters,
-                                       (sens, rates0, weights, bounds, eps_max), (self.eps,), t_s)
+            if float(slack.max()) <= FEASIBILITY_MARGIN:
+                status, bounds_first = "first_step", self._limit_first
+            else:
+                status, bounds_first = "least_violation", limit + np.maximum(slack, 0.0) + FEASIBILITY_MARGIN
+            verdict, found = self._run(self.first_step, self.first_direct, self.first_slices, self.first_parameters,
+                                       (sens_first, rates_first, weights, bounds_first, eps_max), (self.eps_first,),
+                                       t_s)
             if verdict != "optimal":
                 # the refinement missed the least-violation set by solver tolerance: keep its point
                 achieved = lp_kernels.max_abs_affine(rates0, sens, eps_lv) - limit

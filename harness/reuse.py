@@ -40,9 +40,8 @@ def limiter(settings: LimiterSettings, horizon_steps: int) -> CommandLimiter | N
         return None
     lim = _limiter(settings, horizon_steps, threading.get_ident())
     lim.fallbacks = lim.direct_fallbacks = 0
-    for direct in (lim.main_direct, lim.lv_direct):
-        if direct is not None:
-            direct.presolve_misses = 0
+    for direct in lim.direct_problems:
+        direct.presolve_misses = 0
     return lim
 
 

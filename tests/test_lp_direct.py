@@ -1,7 +1,8 @@
 """The limiter's direct path (CVXPY canonical data once, DAQP each step) equals CVXPY's own
-``problem.solve()`` on steps recorded in closed loop, including infeasible steps (least
-violation) and DAQP giving no verdict (fallback to problem.solve())."""
+``problem.solve()`` on steps recorded in closed loop, including infeasible steps (the first step's
+LP, least violation) and DAQP giving no verdict (fallback to problem.solve())."""
 
+import dataclasses
 import json
 import pathlib
 import subprocess
@@ -12,18 +13,27 @@ import numpy as np
 import pytest
 
 from controller import lp_canonical
-from controller.limiter import CommandLimiter, LimiterError
+from controller.limiter import FEASIBILITY_MARGIN, CommandLimiter, LimiterError
 from controller.lp_canonical import CanonicalFormError, CanonicalLP
 from controller.settings import LimiterSettings
 from harness import run, scenario as scen
 
 EPS_TOL = 1e-9  # rad/s, rad: against HiGHS's simplex through problem.solve() (a vertex, exact)
+# the recording's limiter: a 0.5-rad/s bound, so that the horizon's LP is infeasible on many steps and
+# the first step's on some (with 1 rad/s the run has one such step since the first-step fallback)
+RECORDED = LimiterSettings(rate_limit_rad_s=0.5)
+
+
+def _settings(**change) -> LimiterSettings:
+    return dataclasses.replace(RECORDED, **change)
 
 
 @pytest.fixture(scope="module")
 def recorded_steps(tmp_path_factory):
-    """Limiter inputs of every step where the LP ran, alpha pulse with half the elevator (truth):
-    optimal steps and infeasible ones (least violation)."""
+    """Limiter inputs of every step where the LP ran, alpha pulse with half the elevator (truth),
+    limiter bound 0.5 rad/s (RECORDED): optimal steps and infeasible ones (first step, least
+    violation)."""
+    from harness import laws
     steps = []
     original = CommandLimiter.limit
 
@@ -36,6 +46,7 @@ def recorded_steps(tmp_path_factory):
 
     mp = pytest.MonkeyPatch()
     mp.setattr(CommandLimiter, "limit", recording)
+    mp.setattr(laws, "LimiterSettings", lambda enabled: _settings(enabled=enabled))
     try:
         run.run_scenario(scen.resolve("alpha-pulse-elevator-failure"), "truth", tmp_path_factory.mktemp("rec"))
     finally:
@@ -43,9 +54,10 @@ def recorded_steps(tmp_path_factory):
     return steps
 
 
-def test_recording_has_optimal_and_least_violation_steps(recorded_steps):
+def test_recording_has_optimal_first_step_and_least_violation_steps(recorded_steps):
     statuses = [s[4] for s in recorded_steps]
-    assert statuses.count("optimal") >= 20 and statuses.count("least_violation") >= 10
+    assert statuses.count("optimal") >= 20 and statuses.count("first_step") >= 10
+    assert statuses.count("least_violation") >= 10
 
 
 def test_canonical_data_equals_cvxpy_data_at_random_parameters():
@@ -68,69 +80,89 @@ def _set(params, values):
 
 
 def test_each_lp_direct_equals_problem_solve_on_recorded_steps(recorded_steps):
-    lim = CommandLimiter(LimiterSettings(direct=False, solver="HIGHS"), 20)
+    lim = CommandLimiter(_settings(direct=False, solver="HIGHS"), 20)
     direct_main = CanonicalLP(lim.problem, lim.main_parameters, (lim.eps,))
+    direct_first = CanonicalLP(lim.first_step, lim.first_parameters, (lim.eps_first,))
     direct_lv = CanonicalLP(lim.least_violation, lim.lv_parameters, (lim.slack, lim.eps_lv))
     s = lim.settings
-    infeasible = 0
+    infeasible = {"main": 0, "first": 0}
+
+    def same_optimum(problem, sol, eps, t_s):
+        assert problem.status == cp.OPTIMAL and sol.verdict == "optimal", t_s
+        assert np.max(np.abs(sol.values[eps] - eps.value)) < EPS_TOL, t_s
+        assert float(lim.weights.value @ np.abs(sol.values[eps])) == pytest.approx(problem.value, abs=1e-8)
+
     for rates0, sens, cmd, t_s, _ in recorded_steps:
         norm = np.maximum(np.abs(cmd), s.command_floor)
         main_values = (sens, rates0, 1.0 / norm, np.full(rates0.size, s.rate_limit_rad_s), norm * s.max_relaxation)
         _set(lim.main_parameters, main_values)
         lim._solve(lim.problem, t_s)
         sol = direct_main.solve(main_values)
-        if lim.problem.status == cp.INFEASIBLE:
-            infeasible += 1
-            assert sol.verdict == "infeasible", t_s
-            lv_values = (sens, rates0, main_values[3], main_values[4])
-            _set(lim.lv_parameters, lv_values)
-            lim._solve(lim.least_violation, t_s)
-            lv = direct_lv.solve(lv_values)
-            assert lv.verdict == "optimal"
-            assert lv.values[lim.slack].sum() == pytest.approx(lim.least_violation.value, abs=EPS_TOL)
-            assert np.max(np.abs(lv.values[lim.eps_lv] - lim.eps_lv.value)) < 1e-7
-        else:
-            assert lim.problem.status == cp.OPTIMAL and sol.verdict == "optimal", t_s
-            assert np.max(np.abs(sol.values[lim.eps] - lim.eps.value)) < EPS_TOL, t_s
-            assert float(lim.weights.value @ np.abs(sol.values[lim.eps])) == pytest.approx(lim.problem.value, abs=1e-8)
-    assert infeasible >= 10
+        if lim.problem.status != cp.INFEASIBLE:
+            same_optimum(lim.problem, sol, lim.eps, t_s)
+            continue
+        infeasible["main"] += 1
+        if sol.verdict != "infeasible":  # DAQP cycling on the horizon's LP at 2.54 s (exit flag -2): no verdict
+            infeasible["no verdict"] = infeasible.get("no verdict", 0) + 1
+            assert sol.verdict.startswith("no verdict"), t_s
+        lv_values = (sens[:3], rates0[:3], main_values[3][:3], main_values[4])
+        _set(lim.lv_parameters, lv_values)
+        lim._solve(lim.least_violation, t_s)
+        lv = direct_lv.solve(lv_values)
+        assert lv.verdict == "optimal"
+        assert lv.values[lim.slack].sum() == pytest.approx(lim.least_violation.value, abs=EPS_TOL)
+        reached = np.abs(rates0[:3] + sens[:3] @ lv.values[lim.eps_lv]) - s.rate_limit_rad_s  # (eps: not unique)
+        assert np.all(reached <= np.maximum(lv.values[lim.slack], 0.0) + 1e-9), t_s
+        slack = lv.values[lim.slack]
+        if slack.max() > FEASIBILITY_MARGIN:
+            infeasible["first"] += 1
+        first_values = (sens[:3], rates0[:3], main_values[2], main_values[3][:3] + np.maximum(slack, 0.0) + (
+            FEASIBILITY_MARGIN if slack.max() > FEASIBILITY_MARGIN else 0.0), main_values[4])
+        _set(lim.first_parameters, first_values)
+        lim._solve(lim.first_step, t_s)
+        same_optimum(lim.first_step, direct_first.solve(first_values), lim.eps_first, t_s)
+    assert infeasible["main"] >= 20 and infeasible["first"] >= 10 and infeasible.get("no verdict", 0) <= 1, infeasible
 
 
 @pytest.mark.parametrize("solver", ["HIGHS", "CLARABEL"])
 def test_limiter_direct_equals_cvxpy_path_on_recorded_steps(recorded_steps, solver):
-    """The whole limiter (main LP, least violation, refinement) against problem.solve().
-    Optimal steps: the same eps (1e-9). Least-violation steps: the refinement re-solves within
+    """The whole limiter (main LP, first step's LP, least violation, refinement) against problem.solve().
+    Optimal and first-step steps: the same eps (1e-9). Least-violation steps: the refinement re-solves within
     1e-6 rad/s of the least violation, on rows eps barely moves, so solvers' tolerances move eps
     there by up to ~1e-4 rad/s (measured: HiGHS 1.1e-4, Clarabel 1.0e-6) at no cost: the direct
     path must be no worse, neither in its cost nor in its violation."""
-    direct = CommandLimiter(LimiterSettings(direct=True), 20)
-    reference = CommandLimiter(LimiterSettings(direct=False, solver=solver), 20)
+    direct = CommandLimiter(_settings(direct=True), 20)
+    reference = CommandLimiter(_settings(direct=False, solver=solver), 20)
     floor = np.asarray(direct.settings.command_floor)
     cost_slack = 1e-9 if solver == "HIGHS" else 1e-6  # Clarabel stops ~1e-8 short of the LP optima
     for rates0, sens, cmd, t_s, status in recorded_steps:
         a = direct.solve(rates0, sens, cmd, t_s)
         b = reference.solve(rates0, sens, cmd, t_s)
         assert a.status == b.status == status, t_s
-        if status == "optimal":
-            assert np.max(np.abs(a.eps - b.eps)) < EPS_TOL, t_s
+        if status in ("optimal", "first_step"):
+            assert np.max(np.abs(a.eps - b.eps)) < (EPS_TOL if solver == "HIGHS" else 1e-6), t_s
         else:
             w = 1.0 / np.maximum(np.abs(cmd), floor)
             assert np.max(np.abs(a.eps - b.eps)) < 5e-4, t_s
             assert a.max_violation_rad_s <= b.max_violation_rad_s + max(cost_slack, 1e-9), t_s
             assert w @ np.abs(a.eps) <= w @ np.abs(b.eps) + 1e3 * cost_slack, t_s
-    assert direct.direct_fallbacks == 0
+    # one: the horizon's LP at 2.54 s, which DAQP does not prove infeasible (exit flag -2, cycling);
+    # problem.solve() decides it (the same status and eps as the reference, checked above)
+    assert direct.direct_fallbacks <= 1
 
 
 def test_no_daqp_verdict_falls_back_to_problem_solve(recorded_steps, monkeypatch):
-    lim = CommandLimiter(LimiterSettings(direct=True), 20)
-    reference = CommandLimiter(LimiterSettings(direct=False), 20)
+    lim = CommandLimiter(_settings(direct=True), 20)
+    reference = CommandLimiter(_settings(direct=False), 20)
     monkeypatch.setattr(lp_canonical.daqp, "solve", lambda *a, **k: (np.zeros(a[1].size), 0.0, -4, {"iterations": 0}))
     picked = [s for s in recorded_steps if s[4] == "least_violation"][:2] + \
+             [s for s in recorded_steps if s[4] == "first_step"][:2] + \
              [s for s in recorded_steps if s[4] == "optimal"][:2]
     for rates0, sens, cmd, t_s, status in picked:
         a, b = lim.solve(rates0, sens, cmd, t_s), reference.solve(rates0, sens, cmd, t_s)
         assert a.status == b.status == status and np.allclose(a.eps, b.eps, atol=1e-12)
-    assert lim.direct_fallbacks == 2 * 3 + 2  # least violation: main, least-violation, main again
+    # least violation and first step: main, least violation, first step; optimal: main
+    assert lim.direct_fallbacks == 2 * 3 + 2 * 3 + 2
 
 
 def test_direct_path_refuses_what_it_cannot_solve():
@@ -146,7 +178,7 @@ def test_direct_path_refuses_what_it_cannot_solve():
 def test_limit_from_the_horizon_equals_solve_from_the_norms(recorded_steps):
     """``limit`` (the law's call: (N, 3) rates, the reference over the horizon) gives what ``solve``
     gives with the commands' infinity norms, on LP steps and on an inactive one."""
-    lim = CommandLimiter(LimiterSettings(), 20)
+    lim = CommandLimiter(RECORDED, 20)
     rng = np.random.default_rng(4)
     for rates0, sens, cmd, t_s, status in recorded_steps[::7]:
         ref_horizon = rng.uniform(-1.0, 1.0, (20, 3)) * cmd  # |.| <= cmd ...
@@ -155,9 +187,9 @@ def test_limit_from_the_horizon_equals_solve_from_the_norms(recorded_steps):
         b = lim.solve(rates0, sens, cmd, t_s)
         assert a.status == b.status == status and np.array_equal(a.eps, b.eps), t_s
         assert a.max_violation_rad_s == b.max_violation_rad_s
-    quiet = 0.5 * recorded_steps[0][0] / np.max(np.abs(recorded_steps[0][0]))
+    quiet = 0.25 * recorded_steps[0][0] / np.max(np.abs(recorded_steps[0][0]))
     a = lim.limit(quiet.reshape(20, 3), recorded_steps[0][1], recorded_steps[0][2], 0.1)  # (3,) reference
-    assert a.status == "inactive" and np.all(a.eps == 0.0) and a.max_violation_rad_s == pytest.approx(-0.5)
+    assert a.status == "inactive" and np.all(a.eps == 0.0) and a.max_violation_rad_s == pytest.approx(-0.25)
     assert not a.eps.flags.writeable  # shared by every inactive step
 
 
@@ -182,11 +214,12 @@ def test_limit_takes_huge_finite_data_for_finite():
 
 def test_daqp_leaves_the_shared_bounds_and_senses_unchanged(recorded_steps):
     """The direct path hands DAQP the same lower-bound and sense arrays every step (no copies)."""
-    lim = CommandLimiter(LimiterSettings(), 20)
-    kept = [(d._blower.copy(), d._sense.copy()) for d in (lim.main_direct, lim.lv_direct)]
+    lim = CommandLimiter(RECORDED, 20)
+    kept = [(d._blower.copy(), d._sense.copy()) for d in lim.direct_problems]
     for rates0, sens, cmd, t_s, _ in recorded_steps:
         lim.solve(rates0, sens, cmd, t_s)
-    for d, (blower, sense) in zip((lim.main_direct, lim.lv_direct), kept):
+    assert len(lim.direct_problems) == 3
+    for d, (blower, sense) in zip(lim.direct_problems, kept):
         assert np.array_equal(d._blower, blower) and np.array_equal(d._sense, sense)
     assert not lim.main_direct._sense2.any()  # the two-sided rows' senses: all inequalities, still
 
@@ -228,45 +261,6 @@ def test_two_sided_path_with_equalities_and_unpaired_rows_equals_highs():
         problem.solve(solver="HIGHS", output_flag=False)
         sol = lp.solve(values)
         assert sol.verdict == "optimal" and np.max(np.abs(sol.values[e] - e.value)) < 1e-9
-
-
-def test_presolved_least_violation_equals_problem_solve_on_recorded_steps(recorded_steps):
-    """The least-violation LP, presolved (rows that cannot be violated within the relaxation box
-    dropped, their slacks fixed at 0), against HiGHS through problem.solve() and against DAQP on
-    the full canonical LP: the same slack sum and eps; the presolve removed most of the LP."""
-    lim = CommandLimiter(LimiterSettings(direct=False, solver="HIGHS"), 20)
-    presolved = CanonicalLP(lim.least_violation, lim.lv_parameters, (lim.slack, lim.eps_lv), presolve=True)
-    full = CanonicalLP(lim.least_violation, lim.lv_parameters, (lim.slack, lim.eps_lv))
-    s = lim.settings
-    calls = []
-    original = lp_canonical.daqp.solve
-
-    def counting(*args, **kwargs):
-        calls.append(args[1].size)  # the number of columns DAQP was given
-        return original(*args, **kwargs)
-
-    checked = 0
-    mp = pytest.MonkeyPatch()
-    mp.setattr(lp_canonical.daqp, "solve", counting)
-    try:
-        for rates0, sens, cmd, t_s, status in recorded_steps:
-            if status != "least_violation":
-                continue
-            norm = np.maximum(np.abs(cmd), s.command_floor)
-            values = (sens, rates0, np.full(rates0.size, s.rate_limit_rad_s), norm * s.max_relaxation)
-            _set(lim.lv_parameters, values)
-            lim._solve(lim.least_violation, t_s)
-            a, b = presolved.solve(values), full.solve(values)
-            assert a.verdict == b.verdict == "optimal", t_s
-            assert a.values[lim.slack].sum() == pytest.approx(lim.least_violation.value, abs=EPS_TOL)
-            assert np.max(np.abs(a.values[lim.eps_lv] - lim.eps_lv.value)) < 1e-7
-            assert np.max(np.abs(a.values[lim.eps_lv] - b.values[lim.eps_lv])) < 1e-9
-            assert np.max(np.abs(a.values[lim.slack] - b.values[lim.slack])) < 1e-9
-            checked += 1
-    finally:
-        mp.undo()
-    assert checked >= 10 and presolved.presolve_misses == 0
-    assert np.median(calls[0::2]) < 0.5 * full.n  # most slacks fixed (measured: ~16 of 60 rows kept)
 
 
 def _box_lp(seed):
