@@ -98,8 +98,10 @@ HISTORY_TRUE = [
                                      "columns are in deg"),
     Column("eps_beta", "rad", STAB, "LP limiter's relaxation of the beta reference, in rad although the beta "
                                     "columns are in deg"),
-    Column("lp_status", "-", "", "LP limiter's outcome: inactive (no relaxation needed), optimal, least_violation "
-                                 "(no relaxation meets the limit: the least violation), disabled", "text"),
+    Column("lp_status", "-", "", "LP limiter's outcome: inactive (no relaxation needed), optimal (the horizon's "
+                                 "rates met), first_step (no relaxation meets the horizon's: the first step's rates "
+                                 "met, controller.limiter), least_violation (not even the first step's: their least "
+                                 "violation), disabled", "text"),
     Column("lp_max_violation_rad_s", "rad/s", "", "largest predicted surface rate over the horizon minus the "
                                                   "1 rad/s limit, after relaxation (<= 0: met)"),
     Column("mach", "-", "", "Mach number"),
@@ -283,8 +285,8 @@ CAMPAIGN_ROWS = Table("campaign rows", "rows.parquet", "one row per campaign run
                           Column("max_real_s_1_s", "1/s", "", "largest frozen-time pole real part over the run"),
                           Column("peak_rate_rad_s", "rad/s", "", "peak surface rate demand, any surface"),
                           Column("t_end_s", "s", "", "t_s of the last history row"),
-                          Column("lp_active_steps", "count", "", "steps the LP limiter solved (status optimal or "
-                                                                 "least_violation)", "int"),
+                          Column("lp_active_steps", "count", "", "steps the LP limiter solved (status optimal, "
+                                                                 "first_step or least_violation)", "int"),
                           Column("least_disk_margin_db", "dB", "", "least frozen-time disk gain margin over the run "
                                                                    "and the three loops broken one at a time at the "
                                                                    "actuator commands (controller.margins; nan in rows "
