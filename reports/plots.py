@@ -27,6 +27,7 @@ from matplotlib.transforms import Bbox
 from matplotlib.layout_engine import PlaceHolderLayoutEngine
 
 from reports.plots_agg import AggCanvas, title_lines  # noqa: F401  (the report's canvas; re-exported)
+from reports.plots_axes import ReportAxes, ReportFigure
 
 PLANT_COLOR = {"truth": "tab:blue", "jsbsim": "tab:red"}
 PLANT_LINE = {"truth": ("-", "o"), "jsbsim": ("--", "x")}  # (line style, marker)
@@ -283,10 +284,11 @@ _REUSED: dict = {}  # this process's figures by layout, for reused_axes
 
 
 def new_axes(rows: int, cols: int, width_in: float) -> tuple[Figure, np.ndarray]:
-    """A figure on the report's canvas with rows x cols panels sharing the time axis (the axes, flat)."""
-    fig = Figure(figsize=(width_in, 1.0))
+    """A figure on the report's canvas with rows x cols panels sharing the time axis (the axes, flat); its
+    axes compute their ticks once per draw (reports.plots_axes)."""
+    fig = ReportFigure(figsize=(width_in, 1.0))
     AggCanvas(fig)
-    return fig, fig.subplots(rows, cols, sharex=True, squeeze=False).ravel()
+    return fig, fig.subplots(rows, cols, sharex=True, squeeze=False, subplot_kw={"axes_class": ReportAxes}).ravel()
 
 
 def reused_axes(key: tuple, make) -> tuple[Figure, np.ndarray]:

@@ -7,7 +7,7 @@ import numpy as np
 import pandas as pd
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 
-from reports import plots, plots_agg
+from reports import plots, plots_agg, plots_axes
 from reports.plots import Panel, Ref
 
 
@@ -114,6 +114,46 @@ def test_a_reused_figure_draws_a_new_figures_pixels():
             [(ax.dataLim.bounds, ax.viewLim.bounds) for ax in fresh.axes], f"figure {k}"
     assert figs[0] is figs[3] is figs[6] and figs[1] is figs[4] and figs[0] is not figs[1]
     assert len(figs[6].legends) == 1 and len(figs[6].axes[0].lines) < 12  # emptied, not piled up
+
+
+def _tick_computations(monkeypatch) -> dict:
+    """Each axis' tick computations (its locator asked for positions), counted by the axis."""
+    from matplotlib.axis import Axis
+    counts, original = {}, Axis.get_majorticklocs
+
+    def counted(self):
+        counts[id(self)] = counts.get(id(self), 0) + 1
+        return original(self)
+    monkeypatch.setattr(Axis, "get_majorticklocs", counted)
+    return counts
+
+
+def _drawn_twice(fig) -> list[np.ndarray]:
+    """The figure drawn, its panels' ranges changed (other ticks), drawn again."""
+    first = _pixels(fig, plots.AggCanvas)
+    for ax in fig.axes:
+        ax.set_ylim(-4.0, 7.5)
+    fig.axes[0].set_xlim(0.5, 4.0)
+    return [first, _pixels(fig, plots.AggCanvas)]
+
+
+def test_a_report_figure_computes_each_axis_ticks_once_per_draw_and_draws_matplotlibs_pixels(monkeypatch):
+    counts = _tick_computations(monkeypatch)
+    fig = _figure(0.37)
+    assert isinstance(fig, plots_axes.ReportFigure) and all(isinstance(ax, plots_axes.ReportAxes) for ax in fig.axes)
+    _pixels(fig, plots.AggCanvas)
+    axes = [a for ax in fig.axes for a in (ax.xaxis, ax.yaxis)]
+    assert [counts.get(id(a)) for a in axes] == [1] * len(axes)  # matplotlib's own: 3 each (draw, label, spine)
+    counts.clear()
+    once = _drawn_twice(_figure(0.37))
+    assert len(counts) == 4 and set(counts.values()) == {2}  # each draw computed its own ticks: nothing stale
+    monkeypatch.setattr(plots_axes.ReportFigure, "ticks_once", False)
+    counts.clear()
+    every = _drawn_twice(_figure(0.37))
+    assert set(counts.values()) == {6}
+    for a, b in zip(once, every):
+        assert a.shape == b.shape and int(np.abs(a.astype(int) - b).max()) == 0
+    assert int(np.abs(once[0].astype(int) - once[1]).max()) > 0  # the second draw's other ticks did show
 
 
 def test_without_matplotlib_3_11_s_text_path_the_canvas_draws_with_matplotlibs_own_renderer(monkeypatch):
