@@ -17,10 +17,9 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
-from matplotlib.figure import Figure as MplFigure
 
 from reports.document import FAIL, PASS, Cell, Figure, Section, Table
-from reports.plots import AggCanvas, escape, png_b64
+from reports.plots import escape, new_axes, png_b64, reused_axes
 from reports.sections import section_builder
 
 TOLERANCE_FRACTION = 0.10
@@ -112,9 +111,8 @@ def _fmt(v: float, digits: int = 4) -> str:
 
 
 def _estimate_figure(ident: pd.DataFrame, names, t_fail: float, title: str) -> Figure:
-    fig = MplFigure(figsize=(8.0, 1.9 * len(names) + 0.6))
-    AggCanvas(fig)
-    axes = fig.subplots(len(names), 1, sharex=True, squeeze=False)[:, 0]
+    height_in = 1.9 * len(names) + 0.6  # this process's figure of the layout, emptied (encoded before the next)
+    fig, axes = reused_axes(("identification", len(names)), lambda: new_axes(len(names), 1, 8.0, height_in))
     t = ident.t_s.values
     for ax, name in zip(axes, names):
         est, sd = ident[name].values, ident[f"{name}_sd"].values

@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import base64
 import io
-import os
 import re
 from dataclasses import dataclass, field
 
@@ -23,11 +22,10 @@ import numpy as np
 import pandas as pd
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
-from matplotlib.transforms import Bbox
 from matplotlib.layout_engine import PlaceHolderLayoutEngine
 
 from reports.plots_agg import AggCanvas, title_lines  # noqa: F401  (the report's canvas; re-exported)
-from reports.plots_axes import ReportAxes, ReportFigure
+from reports.plots_axes import _REUSED, _forget_reused, new_axes, reused_axes  # noqa: F401  (re-exported)
 
 PLANT_COLOR = {"truth": "tab:blue", "jsbsim": "tab:red"}
 PLANT_LINE = {"truth": ("-", "o"), "jsbsim": ("--", "x")}  # (line style, marker)
@@ -278,56 +276,6 @@ def _legend_layout(labels: list[str]) -> tuple[list[str], int, int]:
     per_col = -(-len(lines) // ncol)  # matplotlib fills the columns first (the first ones one longer)
     rows = max([1] + [sum(lines[i:i + per_col]) for i in range(0, len(lines), per_col)])
     return wrapped, ncol, rows
-
-
-_REUSED: dict = {}  # this process's figures by layout, for reused_axes
-
-
-def new_axes(rows: int, cols: int, width_in: float) -> tuple[Figure, np.ndarray]:
-    """A figure on the report's canvas with rows x cols panels sharing the time axis (the axes, flat); its
-    axes compute their ticks once per draw (reports.plots_axes)."""
-    fig = ReportFigure(figsize=(width_in, 1.0))
-    AggCanvas(fig)
-    return fig, fig.subplots(rows, cols, sharex=True, squeeze=False, subplot_kw={"axes_class": ReportAxes}).ravel()
-
-
-def reused_axes(key: tuple, make) -> tuple[Figure, np.ndarray]:
-    """This process's figure for one layout (``key``; ``make()`` builds it the first time), emptied: every
-    line, collection and legend removed, the data limits and the colour cycle reset and the view limits
-    autoscaled again, as a new figure's are. Building a figure's axes and their ticks was ~1/3 of its CPU
-    (tick marks, grid lines and labels are artists of their own, made again for each figure); what is
-    drawn on the emptied figure is the same pixels as on a new one (tests/test_plots_agg.py, and the
-    report's figures compared byte for byte: docs/performance.md). Draw and encode it before the next
-    call with the same key, which empties it again. Callers set every label, size and margin they use."""
-    got = _REUSED.get(key)
-    if got is None:
-        fig, axes = make()
-        _REUSED[key] = (fig, axes, tuple(fig.get_size_inches()), dict(vars(fig.subplotpars)))
-        return fig, axes
-    fig, axes, size_in, margins = got
-    # the size and margins it was made with first: what the data limits of the collections added next are
-    # computed through (display and back) is then the same transform as a new figure's, to the last bit
-    fig.set_size_inches(size_in)
-    fig.subplots_adjust(**margins)
-    for legend in list(fig.legends):
-        legend.remove()
-    for ax in axes:
-        for artist in list(ax.lines) + list(ax.collections):
-            artist.remove()
-        ax.dataLim = Bbox.null()
-        ax.ignore_existing_data_limits = True
-        ax.set_prop_cycle(None)
-        ax.set_ylim(0, 1, auto=True)
-    axes[0].set_xlim(0, 1, auto=True)  # shared: every panel's
-    return fig, axes
-
-
-def _forget_reused() -> None:
-    _REUSED.clear()
-
-
-if hasattr(os, "register_at_fork"):  # a forked worker draws its own figures (their fonts are per process)
-    os.register_at_fork(after_in_child=_forget_reused)
 
 
 def overlay(series: list[Series], panels: list[Panel], title: str, width_in: float = FIG_WIDTH_IN,

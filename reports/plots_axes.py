@@ -9,13 +9,21 @@ so :class:`ReportFigure` gives each draw a token and the axes of :class:`ReportA
 and measure their tick labels once per token: the same ticks, the same label boxes, the same pixels
 (tests/test_plots_agg.py), a tenth less CPU a report figure (docs/performance.md). Outside a draw
 (``tight_layout``, ``get_tightbbox``) the axes compute as matplotlib's do.
+
+:func:`reused_axes` keeps one such figure per layout for this process and empties it for the next figure.
 """
 
 from __future__ import annotations
 
+import os
+
+import numpy as np
 from matplotlib.axes import Axes
 from matplotlib.axis import XAxis, YAxis
 from matplotlib.figure import Figure
+from matplotlib.transforms import Bbox
+
+from reports.plots_agg import AggCanvas
 
 
 class ReportFigure(Figure):
@@ -81,3 +89,56 @@ class ReportAxes(Axes):
         self.yaxis = ReportYAxis(self, clear=False)
         self.spines.left.register_axis(self.yaxis)
         self.spines.right.register_axis(self.yaxis)
+
+
+_REUSED: dict = {}  # this process's figures by layout, for reused_axes
+
+
+def new_axes(rows: int, cols: int, width_in: float, height_in: float = 1.0, sharex: bool = True
+             ) -> tuple[Figure, np.ndarray]:
+    """A figure on the report's canvas with rows x cols panels (sharing the time axis unless ``sharex`` is
+    False; the axes, flat); its axes compute their ticks once per draw."""
+    fig = ReportFigure(figsize=(width_in, height_in))
+    AggCanvas(fig)
+    return fig, fig.subplots(rows, cols, sharex=sharex, squeeze=False, subplot_kw={"axes_class": ReportAxes}).ravel()
+
+
+def reused_axes(key: tuple, make) -> tuple[Figure, np.ndarray]:
+    """This process's figure for one layout (``key``; ``make()`` builds it the first time), emptied: every
+    line, collection, patch and legend removed, the data limits and the colour cycle reset and the view
+    limits autoscaled again, as a new figure's are. Building a figure's axes and their ticks was ~1/3 of its
+    CPU (tick marks, grid lines and labels are artists of their own, made again for each figure); what is
+    drawn on the emptied figure is the same pixels as on a new one (tests/test_plots_agg.py, and the
+    report's figures compared byte for byte: docs/performance.md). Draw and encode it before the next
+    call with the same key, which empties it again. Callers set every label, size and margin they use."""
+    got = _REUSED.get(key)
+    if got is None:
+        fig, axes = make()
+        _REUSED[key] = (fig, axes, tuple(fig.get_size_inches()), dict(vars(fig.subplotpars)))
+        return fig, axes
+    fig, axes, size_in, margins = got
+    # the size and margins it was made with first: what the data limits of the collections added next are
+    # computed through (display and back) is then the same transform as a new figure's, to the last bit
+    fig.set_size_inches(size_in)
+    fig.subplots_adjust(**margins)
+    for legend in list(fig.legends):
+        legend.remove()
+    for ax in axes:
+        for artist in list(ax.lines) + list(ax.collections) + list(ax.patches):
+            artist.remove()
+        if ax.legend_ is not None:
+            ax.legend_.remove()
+        ax.dataLim = Bbox.null()
+        ax.ignore_existing_data_limits = True
+        ax.set_prop_cycle(None)
+        ax.set_ylim(0, 1, auto=True)
+        ax.set_xlim(0, 1, auto=True)  # shared ones: every panel's
+    return fig, axes
+
+
+def _forget_reused() -> None:
+    _REUSED.clear()
+
+
+if hasattr(os, "register_at_fork"):  # a forked worker draws its own figures (their fonts are per process)
+    os.register_at_fork(after_in_child=_forget_reused)

@@ -13,11 +13,10 @@ import math
 
 import matplotlib
 import numpy as np
-from matplotlib.figure import Figure as MplFigure
 
 from reports.document import Cell, Figure, Section, Table
 from reports.verdicts import shown
-from reports.plots import FONTS, PLANT_COLOR, PLANT_NAME, AggCanvas, escape, png_b64
+from reports.plots import FONTS, PLANT_COLOR, PLANT_NAME, escape, new_axes, png_b64, reused_axes
 from reports.sections import section_builder
 
 TRAJECTORY = (("psi_deg", "heading ψ (°)"), ("gamma_deg", "flight-path γ (°)"), ("tas_fps", "true airspeed (ft/s)"),
@@ -92,10 +91,9 @@ def _agreement_rows(truth: dict, jsb: dict) -> list:
 def _figure(runs: list[dict], label: str, threshold_pct: float) -> Figure:
     """Altitude change, true airspeed, the dynamic-pressure change the criterion judges (its band shaded)
     and the ground track, both plants."""
-    with matplotlib.rc_context(FONTS):
-        fig = MplFigure(figsize=(10, 6.5))
-        AggCanvas(fig)
-        ax = fig.subplots(2, 2)
+    with matplotlib.rc_context(FONTS):  # this process's figure of the layout, emptied (encoded before the next)
+        fig, axes = reused_axes(("trajectory",), lambda: new_axes(2, 2, 10.0, 6.5, sharex=False))
+        ax = axes.reshape(2, 2)
         for r in runs:
             df, c = r["df"], PLANT_COLOR.get(r["plant"], "k")
             name = PLANT_NAME.get(r["plant"], r["plant"])

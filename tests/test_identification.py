@@ -266,6 +266,29 @@ def test_the_section_reads_each_identification_table_once_and_is_the_same(tmp_pa
     assert len(reads) > 3 and render_html(Document("T", [], [], [each], "G")) == once
 
 
+def test_the_estimate_figures_are_drawn_on_one_reused_figure_with_a_new_figures_pixels(tmp_path_factory):
+    import base64
+    import io
+
+    from PIL import Image
+
+    from reports import identification, plots
+    _, out = _loss_run("truth", tmp_path_factory)
+    ident = pd.read_csv(out / "identification.csv")
+    names = identification.FAILED_DERIVATIVES["rudder"]
+    other = ident.assign(**{n: ident[n] * 0.5 for n in names})
+
+    def pixels(figure):
+        return np.asarray(Image.open(io.BytesIO(base64.b64decode(figure.png_b64))).convert("RGB")).astype(int)
+    plots._REUSED.clear()
+    identification._estimate_figure(ident, names, 2.0, "first")
+    assert ("identification", len(names)) in plots._REUSED  # kept for the next run's figure
+    reused = pixels(identification._estimate_figure(other, names, 2.5, "second"))
+    plots._REUSED.clear()
+    fresh = pixels(identification._estimate_figure(other, names, 2.5, "second"))
+    assert reused.shape == fresh.shape and int(np.abs(reused - fresh).max()) == 0
+
+
 def test_projection_to_zero_is_flagged_in_the_data(tmp_path_factory):
     """identification.csv says, per derivative and row, when the law's value is the guard's projection to 0
     (not an estimate): flagged exactly where the law's value is 0 while the estimate is not, with the estimate

@@ -53,3 +53,31 @@ def test_with_several_cases_only_those_that_fail_the_criterion_get_a_figure(reve
     figures = [b for b in sec.blocks if hasattr(b, "png_b64")]
     assert len(figures) == 1 and "fails" in figures[0].caption
     assert any(isinstance(b, str) and "Figures for the 1 of 2 runs" in b for b in sec.blocks)
+
+
+def _png_pixels(figure) -> np.ndarray:
+    import base64
+    import io
+
+    from PIL import Image
+    return np.asarray(Image.open(io.BytesIO(base64.b64decode(figure.png_b64))).convert("RGB")).astype(int)
+
+
+def test_the_figures_are_drawn_on_one_reused_figure_with_a_new_figures_pixels(reversal_runs):
+    """Each case's figure on this process's one trajectory figure, emptied (its lines, band, legends):
+    the same pixels as on a new figure, whatever was drawn on it before."""
+    from reports import plots
+    other = [dict(r, df=r["df"].assign(altitude_ft=r["df"].altitude_ft * 1.5, north_ft=r["df"].north_ft * -2.0))
+             for r in reversal_runs]
+    plots._REUSED.clear()
+    trajectory._figure(reversal_runs, "first", 5.0)
+    assert ("trajectory",) in plots._REUSED  # a figure was kept for the next case
+    fig = plots._REUSED[("trajectory",)][0]
+    reused = trajectory._figure(other, "second", 2.5)
+    assert len(fig.axes[2].patches) == 1 and all(ax.get_legend() is not None for ax in fig.axes)  # not piled up
+    assert sum(len(ax.lines) for ax in fig.axes) == 10  # 4 panels x 2 plants + the 2 start marks
+    plots._REUSED.clear()
+    fresh = trajectory._figure(other, "second", 2.5)
+    a, b = _png_pixels(reused), _png_pixels(fresh)
+    assert a.shape == b.shape and int(np.abs(a - b).max()) == 0
+    assert _png_pixels(trajectory._figure(reversal_runs, "first", 5.0)).shape == a.shape
