@@ -140,13 +140,16 @@ def table_for(rows: list[dict], plants: list[str], caption: str, with_figure: bo
     threshold, then what is judged and what happened (the verdict's note) in one text column. with_figure:
     the claim's paper figure column (for general criteria: their category). fold: the rows that PASS on
     every plant become one row per run naming each with its measured values (nothing is dropped: a
-    reviewer reads what did not pass first). The run column only when the rows hold several runs."""
+    reviewer reads what did not pass first). The run column only when the rows hold several runs. With
+    fold, a print form (Table.printed): each plant's value and verdict in one cell, the figure or category
+    beside the claim, the folded rows as a line naming them (their values in the HTML)."""
     several = len({id(row["case"]) for row in rows}) > 1
     header = (["run"] if several else []) + ["claim"] + \
         (["paper figure" if with_figure is True else "category"] if with_figure else []) + \
         [f"{p}: {h}" for p in plants for h in ("measured", "verdict")] + ["threshold", "what is judged: what happened"]
     body = []
     folded = {}  # case label -> ["id 1.2 | 1.3 s", ...]
+    names = {}  # case label -> [id, ...]: the print's fold (values in the HTML)
     if fold:
         for row in rows:
             if all_pass(row):
@@ -155,6 +158,7 @@ def table_for(rows: list[dict], plants: list[str], caption: str, with_figure: bo
                 unit = c.get("unit", "")
                 folded.setdefault(row["case"]["label"], []).append(
                     f"{c['claim_id']} {values}{'' if unit in ('', '-') else ' ' + unit}")
+                names.setdefault(row["case"]["label"], []).append(c["claim_id"])
         rows = [row for row in rows if not all_pass(row)]
     for row in rows:
         c = row["claim"]
@@ -175,7 +179,7 @@ def table_for(rows: list[dict], plants: list[str], caption: str, with_figure: bo
         text = f"{len(items)} PASS on every plant ({' | '.join(plants)})" + (f", {label}" if several else "")
         body.append(([label] if several else []) + [Cell("folded", PASS)] + [""] * (len(header) - 2 - several) +
                     [Cell(f"{text}: " + "; ".join(items), PASS)])
-        fold_lines.append(f"{text}: " + "; ".join(items) + ".")
+        fold_lines.append(f"{text}: " + ", ".join(names[label]) + ".")
     widths = ([10] if several else []) + [16] + ([7] if with_figure else []) + [6, 8] * len(plants) + [8]
     widths.append(max(20, 100 - sum(widths)))
     if not fold:
@@ -186,7 +190,8 @@ def table_for(rows: list[dict], plants: list[str], caption: str, with_figure: bo
     print_widths.append(100 - sum(print_widths))
     return Table(header, body, caption, widths=widths,
                  printed=Table(print_header, printed, widths=print_widths,
-                               note=" ".join(["Folded:"] + fold_lines) if fold_lines else ""))
+                               note=" ".join(["Folded (their values in the HTML report):"] + fold_lines)
+                               if fold_lines else ""))
 
 
 def _condensed(line: list, several: bool, with_figure: bool, n_plants: int) -> list:

@@ -84,7 +84,7 @@ def test_the_comparison_tables_fold_in_print_what_passes_everywhere_and_keep_eve
         pytest.skip("WeasyPrint cannot run here")
     text = " ".join(" ".join(p.extract_text() for p in PdfReader(str(pdf)).pages).split())
     assert "2.5 FAIL" in text and "3.75 finding" in text and "Condensed in print" in text
-    assert "a_claim" in text and "a_claim 0.5 |" in text  # folded with its values in the scenario's claims
+    assert "alpha-pulse+law=lqr: a_claim." in text and "a_claim 0.5" not in text  # folded to its name
 
 
 def test_a_comparison_where_nothing_passes_everywhere_prints_its_difference_table_whole():
@@ -126,8 +126,9 @@ def test_a_scenarios_verdict_table_prints_value_and_verdict_in_one_cell_and_its_
     (row,) = printed.cells()  # only the row that did not pass; the folded ones in the note
     assert [c.text for c in row[:4]] == ["alpha-pulse", "d_crit", "3.75 finding (FAIL, not gating)", "0.0625 PASS"]
     assert [c.css for c in row[2:4]] == ["warn", "pass"]
-    assert "Folded: 1 PASS on every plant (truth | jsbsim), alpha-pulse: c_crit 0.75 | 0.75 deg." in printed.note
-    assert "alpha-pulse+law=lqr: c_crit 0.75 | 0.75 deg; d_crit 0.5 | 0.0625 deg." in printed.note
+    assert printed.note == "Folded (their values in the HTML report): 1 PASS on every plant (truth | jsbsim), " \
+        "alpha-pulse: c_crit. 2 PASS on every plant (truth | jsbsim), alpha-pulse+law=lqr: c_crit, d_crit."
+    assert "c_crit 0.75 | 0.75 deg; d_crit 0.5 | 0.0625 deg" in table.rows[-1][-1].text  # the HTML's, with values
     assert verdicts.table_for(rows, ["truth", "jsbsim"], "t", "category").printed is None  # not folded: whole
     claims = verdicts.table_for(verdicts.rows_for(_cases(), ["truth", "jsbsim"], "claims"), ["truth", "jsbsim"],
                                 "Claims.", True, fold=True)
