@@ -12,7 +12,7 @@ import numpy as np
 
 from aircraft.derivatives import DerivativeSet
 from controller import ident_kernel
-from controller.ident_settings import FilterErrorSettings
+from controller.ident_settings import CHANNEL_ROWS, ROWS, FilterErrorSettings
 
 CHANNEL_STATES = {"lateral": ("P", "R", "b", "g_b", "p_g", "r_g"), "pitch": ("Q", "a", "g_a", "q_g")}
 
@@ -83,6 +83,14 @@ class ChannelFilter:
         self.nu = np.zeros(len(self.meas_sd))
         self.x = None
         self.cov = None
+        # the parameters a detector reset re-opens (indices among the channel's parameters); None: all of them.
+        # The pitch channel's only failure is the elevator's (aircraft.damage: its tables read at e de), which
+        # changes its powers and not the airframe's derivatives: with pitch_reset_keeps_airframe its reset re-opens
+        # the elevator's powers and the intercepts only
+        self.opened = None
+        if channel == "pitch" and cfg.pitch_reset_keeps_airframe:
+            names = [n for r in CHANNEL_ROWS[channel] for n in ROWS[r]]
+            self.opened = np.array([j for j, n in enumerate(names) if n.endswith("_de") or n.startswith("b_")])
 
     # -- model ---------------------------------------------------------------------------------
     def f_jac(self, x: np.ndarray, u: tuple, want_jac: bool):
@@ -235,9 +243,17 @@ class ChannelFilter:
         P[nx:, nx:] = new_ptt
 
     def reset_parameters(self) -> None:
-        """The parameters' covariance back to the prior's (mean kept), their cross-covariances to 0."""
+        """The parameters' covariance back to the prior's (mean kept), their cross-covariances to 0; with
+        ``opened`` set (FilterErrorSettings.pitch_reset_keeps_airframe) only those parameters' (the rest keep their
+        covariance with each other and with the states)."""
         nx = self.n_x
-        self.cov[nx:, :] = 0.0
-        self.cov[:, nx:] = 0.0
-        self.cov[nx:, nx:] = self.prior_cov
+        if self.opened is None:
+            self.cov[nx:, :] = 0.0
+            self.cov[:, nx:] = 0.0
+            self.cov[nx:, nx:] = self.prior_cov
+            return
+        o = self.opened
+        self.cov[nx + o, :] = 0.0
+        self.cov[:, nx + o] = 0.0
+        self.cov[np.ix_(nx + o, nx + o)] = self.prior_cov[np.ix_(o, o)]
 

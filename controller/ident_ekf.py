@@ -48,7 +48,10 @@ b the mean of nu^2 (a running mean, then an EWMA over ``baseline_window_steps``,
 S+ = max(0, S+ + z - k), S- = max(0, S- - z - k), raised above h (``cusum_drift``, ``cusum_threshold``).
 Relative, so that it sees a failure in still air (innovations ~0) as in turbulence (~1). When any of a
 channel's measurements is raised, the channel's parameter covariance is reset to the prior's (the mean
-kept), at most once per ``detector_holdoff_s``. Chosen by measurement (study/detectors.py, docs/identification.md)
+kept), at most once per ``detector_holdoff_s``; the pitch channel's only for the elevator's powers and the
+intercepts (``pitch_reset_keeps_airframe``: an elevator failure changes nothing else, and re-opened airframe rows
+took the first gust-driven innovations after the reset: truth moderate seed 9's C_m_q at 2.2x its value for 1 s,
+measured, docs/identification.md). Chosen by measurement (study/detectors.py, docs/identification.md)
 over the squared-innovation EWMA, which missed every total rudder loss in light turbulence.
 
 A repeat alarm (a channel already reset once) acts only if the same CUSUM with the baseline floored at

@@ -48,6 +48,10 @@ class FilterErrorSettings:
         freezes the turbulence adaptation. repeat_alarm_floor (-): a channel's second and later alarms act only
         if the CUSUM over the baseline floored at this (1: the filter's own innovation variance) is raised too
         (controller.ident_ekf; at most detector_floor: every alarm acts, the behaviour before).
+    pitch_reset_keeps_airframe: a pitch-channel reset re-opens only the elevator's powers (c_m_de, c_z_de) and the
+        intercepts; the airframe's pitch derivatives keep their covariance (an elevator failure does not change
+        them: aircraft.damage). False: every parameter re-opened (the behaviour before). The lateral channel
+        always re-opens all: a rudder loss changes the fin's stability derivatives too.
     """
 
     turbulence_sigma_fps: float = 6.0
@@ -70,6 +74,7 @@ class FilterErrorSettings:
     detector_holdoff_s: float = 1.0
     detector_warmup_s: float = 0.5
     repeat_alarm_floor: float = 1.0
+    pitch_reset_keeps_airframe: bool = True
 
     def __post_init__(self):
         if self.turbulence_sigma_fps < 0 or self.scale_length_ft <= 0 or self.span_ft <= 0:
@@ -182,7 +187,7 @@ class IdentificationSettings:
     significant_fraction: float = 0.1
     skip_check_fraction: float = 0.02
     guard_max_real_s_1_s: float = 0.003
-    z_row_pivot: str = "zero_lift"
+    z_row_pivot: str = "trim"
 
     def __post_init__(self):
         if self.estimator not in ESTIMATORS:

@@ -420,7 +420,8 @@ def test_guard_set_copy_is_dataclasses_replace(derivatives):
     guard = IdentifiedModel(derivatives, HorizonLQ(s), s)
     fed = {"c_n_dr": 0.3 * derivatives.c_n_dr, "c_l_p": 1.1 * derivatives.c_l_p, "c_m_q": 0.0}
     got = guard._with(derivatives, fed)
-    want = dataclasses.replace(derivatives, provenance=guard._provenance, **fed)
+    # z_row_pivot "trim" (the default): the law's Z intercept held at the prior's (test_identification.py)
+    want = dataclasses.replace(derivatives, provenance=guard._provenance, z_intercept_fixed_1_s=guard._z_fixed, **fed)
     assert type(got) is type(want) and got == want and vars(got) == vars(want)
     assert derivatives.c_n_dr != got.c_n_dr  # the start is not changed
     with pytest.raises(dataclasses.FrozenInstanceError):
