@@ -231,11 +231,13 @@ def margins_figure(runs: list[dict], by_case: bool, name: str, all_runs: list[di
     gm_thr = _criterion_threshold(all_runs, "disk_gain_margin", 6.0)
     pm_thr = _criterion_threshold(all_runs, "disk_phase_margin", 45.0)
     series = plots.make_series(aug, by_case, table="modes")
-    panels = [Panel("disk gain margin (dB)", ("disk_gm_loop_db", "least of the 3 loops"),
+    # two short lines a label: one line each was taller than its 0.8-in panel (the labels ran into each other and
+    # "multi-loop disk gain margin (dB)" was cut at the figure's edge)
+    panels = [Panel("disk gain\nmargin (dB)", ("disk_gm_loop_db", "least of the 3 loops"),
                     refs=(Ref(f"criterion {gm_thr:g} dB (MIL-F-9490D)", gm_thr),)),
-              Panel("disk phase margin (deg)", ("disk_pm_loop_deg", "least of the 3 loops"),
+              Panel("disk phase\nmargin (deg)", ("disk_pm_loop_deg", "least of the 3 loops"),
                     refs=(Ref(f"criterion {pm_thr:g} deg (MIL-F-9490D)", pm_thr),)),
-              Panel("multi-loop disk gain margin (dB)", ("disk_gm_multi_db", "all 3 loops at once"),
+              Panel("multi-loop disk\ngain margin (dB)", ("disk_gm_multi_db", "all 3 loops at once"),
                     refs=(Ref(f"{gm_thr:g} dB", gm_thr),))]
     fig = plots.overlay(series, panels, f"{name}: frozen-time stability margins at the actuator commands",
                         reuse=True)

@@ -8,7 +8,7 @@ the ticks depend on changes (the view limits, the axes' place on the canvas, the
 so :class:`ReportFigure` gives each draw a token and the axes of :class:`ReportAxes` compute their ticks
 and measure their tick labels once per token: the same ticks, the same label boxes, the same pixels
 (tests/test_plots_agg.py), a tenth less CPU a report figure (docs/performance.md). Outside a draw
-(``tight_layout``, ``get_tightbbox``) the axes compute as matplotlib's do.
+(``get_tightbbox``) the axes compute as matplotlib's do; ``tight_layout`` measures under a token of its own.
 
 :func:`reused_axes` keeps one such figure per layout for this process and empties it for the next figure.
 """
@@ -36,6 +36,14 @@ class ReportFigure(Figure):
         self._draw_token = object() if self.ticks_once else None
         try:
             return super().draw(renderer)
+        finally:
+            self._draw_token = None
+
+    def tight_layout(self, *args, **kwargs):
+        """matplotlib's, its measuring of every axes (ticks, labels: what a draw computes) under one token."""
+        self._draw_token = object() if self.ticks_once else None
+        try:
+            return super().tight_layout(*args, **kwargs)
         finally:
             self._draw_token = None
 

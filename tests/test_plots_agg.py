@@ -179,6 +179,25 @@ def test_the_plant_difference_figure_keeps_every_axis_label_inside_the_figure():
         assert box.x0 >= 0, ax.get_ylabel()  # Q's label was cut at the figure's left edge
 
 
+def test_the_margins_figure_s_axis_labels_stay_beside_their_own_panels_inside_the_figure():
+    """validate's half-width margins figure: each y label (one line, taller than its 0.8-in panel) ran into the
+    next panel's and "multi-loop disk gain margin (dB)" was cut at the figure's left edge."""
+    from reports import figures
+    t = np.arange(51) * 0.1
+    modes = pd.DataFrame({"t_s": t, **{c: 6.0 + np.sin(t) for c in figures.SURFACE_GM},
+                          **{c: 40.0 + 5 * np.cos(t) for c in figures.SURFACE_PM}, "disk_gm_multi_db": 5.5 + np.sin(t)})
+    runs = [{"plant": p, "label": "case", "case_index": 0, "modes": modes, "metrics": {"criteria": []}}
+            for p in ("truth", "jsbsim")]
+    plots._REUSED.clear()
+    figures.margins_figure(runs, False, "vv-roll-rudder-loss-unknown", runs)  # drawn on this process's figure
+    fig = plots._REUSED[("overlay", 3, plots.FIG_WIDTH_IN)][0]
+    renderer = fig.canvas.get_renderer()
+    for ax in fig.axes:
+        label, panel = ax.yaxis.label.get_window_extent(renderer), ax.get_window_extent(renderer)
+        assert label.x0 >= 0, ax.get_ylabel()
+        assert panel.y0 - 1 <= label.y0 and label.y1 <= panel.y1 + 1, (ax.get_ylabel(), label, panel)
+
+
 def test_a_long_title_wraps_inside_its_figure_and_a_short_one_stays_one_line():
     """A title wider than its figure was cut at both edges (validate's report, a half-width figure:
     "...dder-loss-unknown: frozen-time stability margins at the actuator co..."): it wraps at words,
