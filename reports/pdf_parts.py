@@ -165,6 +165,25 @@ def _front(head: str, front: str, tail: str, pages: dict[str, int], placeholder:
     return _with_style(head, NO_FOOTER, TOC_NUMBERS) + with_numbers + tail
 
 
+_PAGE_RULE = re.compile(r"@page\s*\{(?:[^{}]|\{[^{}]*\})*\}")
+
+
+def stamps_html(head: str, pages: int, tail: str) -> str:
+    """A document of ``pages`` empty pages drawing only the running footers: the head's own ``@page`` rules
+    and nothing else of its stylesheet (a footer is a page-margin box: it inherits from the page, not from
+    the body's rules), which WeasyPrint would otherwise cascade on every page (~1/3 of the footers' CPU,
+    ~0.3 s for validate's ~100 pages). The whole head when it has no ``@page`` rule."""
+    rules = _PAGE_RULE.findall(head)
+    start = head.find("<head>")
+    if not rules or start < 0:
+        own = head
+    else:
+        charset = re.search(r"<meta charset=[^>]*>", head)
+        own = head[:start + len("<head>")] + (charset.group() if charset else "") + \
+            "<style>" + "".join(rules) + "</style></head><body>"
+    return own + "<div></div>" + '<div style="break-before: page"></div>' * (pages - 1) + tail
+
+
 def _ending(parts, ids, bins, facts: list[dict], front_pages: int, base_url: str) -> dict | None:
     """Once every bin's layout is known: the page order, the anchors' places, the front piece (with its
     page numbers) and the footers; None if a check fails."""
@@ -194,7 +213,7 @@ def _ending(parts, ids, bins, facts: list[dict], front_pages: int, base_url: str
         for name, x, y in front_piece["anchors"][p]:
             anchor_at.setdefault(name, (p, x, y, front_piece["heights"][p]))
     total = front_pages + len(order)
-    stamps = _render(head + "<div></div>" + '<div style="break-before: page"></div>' * (total - 1) + tail, base_url)
+    stamps = _render(stamps_html(head, total, tail), base_url)
     if len(stamps.pages) != total:
         return None
     return {"order": order, "anchor_at": anchor_at, "front": front_piece, "stamps": stamps.write_pdf()}

@@ -362,3 +362,32 @@ def test_text_drawn_from_the_layouts_kept_is_the_same_pdf_with_fewer_layouts_mad
             x = np.asarray(Image.open(page).convert("RGB"), int)
             y = np.asarray(Image.open(tmp_path / page.name.replace("k-", "r-")).convert("RGB"), int)
             assert x.shape == y.shape and int(np.abs(x - y).max()) == 0, page.name
+
+
+def test_the_footers_are_laid_out_from_the_page_rules_alone_with_the_same_pixels(tmp_path):
+    import shutil
+    import subprocess
+    pytest.importorskip("weasyprint")
+    from reports import pdf_parts
+    from reports.render import render_html
+    head, _, _, tail = pdf_parts.split(render_html(_document(), for_print=True))
+    own = pdf_parts.stamps_html(head, 3, tail)
+    assert own.count("@page") == 1 and "table" not in own and "figure" not in own and "body {" not in own
+    assert own.count('break-before: page') == 2 and 'content: "page " counter(page)' in own
+    assert pdf_parts.stamps_html("<html><head><style>p {}</style></head><body>", 2, "</body></html>").startswith(
+        "<html><head><style>p {}</style></head><body><div></div>")  # no @page rule: the head as it is
+    whole = head + "<div></div>" + '<div style="break-before: page"></div>' * 2 + tail  # as it was laid out
+    pdfs = {}
+    for name, html in (("own", own), ("whole", whole)):
+        doc = pdf_parts._render(html, str(tmp_path))
+        assert len(doc.pages) == 3
+        pdfs[name] = tmp_path / f"{name}.pdf"
+        pdfs[name].write_bytes(doc.write_pdf())
+    assert _pdf_facts(pdfs["own"])[0] == _pdf_facts(pdfs["whole"])[0]  # "page 2 of 3" and the title
+    if shutil.which("pdftoppm"):
+        for name, pdf in pdfs.items():
+            subprocess.run(["pdftoppm", "-r", "72", "-png", str(pdf), str(tmp_path / name)], check=True)
+        for page in sorted(tmp_path.glob("own-*.png")):
+            x = np.asarray(Image.open(page).convert("RGB"), int)
+            y = np.asarray(Image.open(tmp_path / page.name.replace("own-", "whole-")).convert("RGB"), int)
+            assert x.shape == y.shape and int(np.abs(x - y).max()) == 0 and (x < 250).any(), page.name
