@@ -17,10 +17,12 @@ axis labels and legend words hundreds of times. :class:`CachedTextRenderer` keep
 
 The pixels are the same as matplotlib's own renderer's (tests/test_report_speed.py compares them on
 the report's figures). Mathtext keeps going through the process's one parser (:class:`AggCanvas`), its
-glyphs through the bitmap cache. A forked process starts with empty caches: the cached layouts hold
-FreeType fonts (FT2Font), which cannot be used across a fork (they share the parent's FreeType library;
-two workers drawing with them at once failed with "FT_Load_Glyph ... too many hints"); matplotlib
-empties its own font cache on fork for the same reason (font_manager).
+glyphs through the bitmap cache. A forked process (a figure worker) keeps the caches: the bitmaps, metrics
+and heights are numbers; the layouts hold FreeType fonts (FT2Font), which cannot be used across a fork (they
+read their font files through the parent's file descriptors; two workers drawing with the parent's fonts
+at once failed with "FT_Load_Glyph ... too many hints"; matplotlib empties its own font cache on fork for
+the same reason), so a layout made before the fork takes the worker's own font of the same file when it is
+next used (:func:`_own_fonts`). It starts its own mathtext parser.
 """
 
 from __future__ import annotations
@@ -67,12 +69,17 @@ class CachedTextRenderer(RendererAgg):
         features = mtext.get_fontfeatures() if mtext is not None else None
         language = mtext.get_language() if mtext is not None else None
         key = (prop.copy(), s, self.dpi, flags, _hashable(features), _hashable(language))
-        items = self.layouts.get(key)
+        got = self.layouts.get(key)
+        items = None
+        if got is not None:
+            items = got[1] if got[0] == _FORKS[0] else _own_fonts(got[1])
+            if items is not None and got[0] != _FORKS[0]:
+                self.layouts[key] = (_FORKS[0], items)
         if items is None:
             font = self._prepare_font(prop)
             items = tuple((it.ft_object, it.glyph_index, it.x, it.y)
                           for it in font._layout(s, flags=flags, features=features, language=language))
-            self._bounded(self.layouts)[key] = items
+            self._bounded(self.layouts)[key] = (_FORKS[0], items)
         size = prop.get_size_in_points()
         self._draw_text_glyphs_and_boxes(gc, x, y, angle, ((ft, size, gi, 0, 1, gx, gy) for ft, gi, gx, gy in items),
                                          [])
@@ -138,6 +145,27 @@ class CachedTextRenderer(RendererAgg):
             super()._draw_text_glyphs_and_boxes(gc, x, y, angle, (), boxes)
 
 
+_FORKS = [0]  # forks this process descends from (its layouts made before the last one hold another process's fonts)
+_OWN_FONTS: dict = {}  # this process's FT2Font of each font file, for the layouts made before its fork
+
+
+def _own_fonts(items: tuple) -> tuple | None:
+    """A layout made in the parent (before this process was forked) with this process's own FreeType fonts:
+    the parent's FT2Font objects read their font files through file descriptors the fork shares (two
+    processes rendering with them at once read each other's glyph data: "FT_Load_Glyph ... too many hints").
+    The same glyphs at the same offsets, on this process's FT2Font of the same file (None: a face of a
+    collection, laid out again)."""
+    if any(ft.face_index != 0 for ft, *_ in items):
+        return None
+    out = []
+    for ft, glyph_index, x, y in items:
+        own = _OWN_FONTS.get(ft.fname)
+        if own is None:
+            own = _OWN_FONTS[ft.fname] = get_font(ft.fname)
+        out.append((own, glyph_index, x, y))
+    return tuple(out)
+
+
 def _hashable(value):
     if isinstance(value, list):
         return tuple(_hashable(v) for v in value)
@@ -173,8 +201,12 @@ class AggCanvas(FigureCanvasAgg):
 
     @classmethod
     def _forget_parser(cls) -> None:
+        """After a fork: this process's own mathtext parser; the text caches are kept (the glyph bitmaps, the
+        strings' metrics and the fonts' heights are numbers; each layout takes this process's fonts when next
+        used, :func:`_own_fonts`): a figure worker forked after validate drew figures starts warm."""
         cls._mathtext = None
-        CachedTextRenderer.forget()
+        _FORKS[0] += 1
+        _OWN_FONTS.clear()
 
 
 if hasattr(os, "register_at_fork"):

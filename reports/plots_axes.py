@@ -15,8 +15,6 @@ and measure their tick labels once per token: the same ticks, the same label box
 
 from __future__ import annotations
 
-import os
-
 import numpy as np
 from matplotlib.axes import Axes
 from matplotlib.axis import XAxis, YAxis
@@ -145,8 +143,4 @@ def reused_axes(key: tuple, make) -> tuple[Figure, np.ndarray]:
 
 
 def _forget_reused() -> None:
-    _REUSED.clear()
-
-
-if hasattr(os, "register_at_fork"):  # a forked worker draws its own figures (their fonts are per process)
-    os.register_at_fork(after_in_child=_forget_reused)
+    _REUSED.clear()  # (a forked worker keeps the figures: they hold no font; reports.plots_agg keeps its text)

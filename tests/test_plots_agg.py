@@ -73,15 +73,37 @@ def test_a_figure_uses_the_cache():
     assert drawn == []  # every string's layout and metrics from the cache: FreeType not asked again
 
 
-def _cache_sizes_in_child(state, key):
-    return len(plots_agg.CachedTextRenderer.glyphs) + len(plots_agg.CachedTextRenderer.layouts)
+def _drawn_in_child(state, key):
+    """In a forked worker: the caches it started with, then a figure the parent drew (every string's layout
+    from before the fork) and one with new strings and glyph positions, each against matplotlib's own
+    renderer, and whether any layout used still holds one of the parent's fonts."""
+    started = (len(plots_agg.CachedTextRenderer.glyphs), len(plots_agg.CachedTextRenderer.layouts))
+    same = []
+    for shift in (0.0, key):
+        plots.overlay(_series(shift), _panels(2), f"case {shift:g}", reuse=True)  # the parent's reused figure
+        cached = _pixels(_figure(shift), plots.AggCanvas)
+        own = _pixels(_figure(shift), FigureCanvasAgg)
+        same.append(cached.shape == own.shape and int(np.abs(cached.astype(int) - own).max()) == 0)
+    used = [items for fork, items in plots_agg.CachedTextRenderer.layouts.values() if fork == plots_agg._FORKS[0]]
+    parents = any(ft is p for items in used for ft, *_ in items for p in state["parent_fonts"])
+    return started, same, parents, plots.AggCanvas._mathtext is not state["parser"]
 
 
-def test_a_forked_worker_starts_with_empty_text_caches():
+def test_a_forked_worker_keeps_the_text_caches_and_draws_with_its_own_fonts():
+    """A figure worker forked after the parent drew (validate's early figures) starts with the parent's glyph
+    bitmaps and layouts, and draws every layout with its own FreeType fonts (the parent's read their files
+    through descriptors the fork shares), matplotlib's own pixels; its mathtext parser is its own."""
     from reports import pool
+    plots.overlay(_series(0.0), _panels(2), "case 0", reuse=True)
     _pixels(_figure(0.0), plots.AggCanvas)
-    assert plots_agg.CachedTextRenderer.glyphs
-    assert pool.run_ordered(_cache_sizes_in_child, [1, 2], {}, workers=2) == [0, 0]
+    glyphs, layouts = len(plots_agg.CachedTextRenderer.glyphs), len(plots_agg.CachedTextRenderer.layouts)
+    assert glyphs and layouts
+    fonts = [ft for _, items in plots_agg.CachedTextRenderer.layouts.values() for ft, *_ in items]
+    state = {"parent_fonts": list({id(f): f for f in fonts}.values()), "parser": plots.AggCanvas._mathtext}
+    got = pool.run_ordered(_drawn_in_child, [-2.613, 7.25], state, workers=2)
+    for started, same, parents, own_parser in got:
+        assert started[0] >= glyphs and started[1] >= layouts  # warm: what the parent had drawn
+        assert same == [True, True] and not parents and own_parser
 
 
 def _panels(k: int) -> list[Panel]:
