@@ -139,6 +139,9 @@ class IdentificationSettings:
         own form, c_z_alpha (alpha - alpha0l_stab) + thrust, which turns it about the zero-lift angle (-6.4 deg on
         the F-16's turn): a fed c_z_alpha 0.2 off the intact moves the law's intercept by 0.02 1/s from the
         estimator's (measured, JSBSim half elevator: alpha held 0.25 deg low for 0.5 s; docs/identification.md).
+        "" (the default): "trim" with the filter error, "zero_lift" with the least squares, the baseline kept as it
+        was measured (with "trim" its noise-free JSBSim half elevator goes 5 -> 4 claims, alpha RMS 0.497 -> 0.543
+        deg; over its 42 half-elevator runs claims 90 -> 91).
     skip_check_fraction: the guard skips its closed-loop check (3.6 ms CPU: 12 LQ solves) when no
         derivative moved more than this fraction of its intact value from the last set that passed it.
     prior_box_sd, airframe_box_sd: the guard rejects a control derivative (model_guard.CONTROL_DERIVATIVES)
@@ -187,7 +190,7 @@ class IdentificationSettings:
     significant_fraction: float = 0.1
     skip_check_fraction: float = 0.02
     guard_max_real_s_1_s: float = 0.003
-    z_row_pivot: str = "trim"
+    z_row_pivot: str = ""
 
     def __post_init__(self):
         if self.estimator not in ESTIMATORS:
@@ -198,6 +201,8 @@ class IdentificationSettings:
             raise ValueError("prior standard deviations must be > 0")
         if min(self.noise_sd) <= 0:
             raise ValueError("noise_sd must be > 0")
+        if self.z_row_pivot == "":
+            object.__setattr__(self, "z_row_pivot", "trim" if self.estimator == "filter_error" else "zero_lift")
         if self.z_row_pivot not in Z_ROW_PIVOTS:
             raise ValueError(f"z_row_pivot must be one of {', '.join(Z_ROW_PIVOTS)}, got {self.z_row_pivot!r}")
         if self.prior_box_sd <= 0 or self.airframe_box_sd <= 0:

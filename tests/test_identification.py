@@ -176,6 +176,10 @@ def test_identified_z_slope_turns_the_law_z_row_about_the_trim_or_the_zero_lift_
     assert w_dot["zero_lift"][1] == pytest.approx(dz * (math.radians(6.0) - derivatives.alpha0l_stab_rad), rel=1e-9)
     with pytest.raises(ValueError, match="z_row_pivot must be one of trim, zero_lift, got 'alpha0'"):
         IdentificationSettings(z_row_pivot="alpha0")
+    # the default: "trim" with the filter error; the least squares, the baseline, kept as it was measured
+    assert IdentificationSettings().z_row_pivot == "trim"
+    assert IdentificationSettings(estimator="least_squares").z_row_pivot == "zero_lift"
+    assert IdentificationSettings(estimator="least_squares", z_row_pivot="trim").z_row_pivot == "trim"
 
 
 def test_identified_mode_round_trips_and_bad_mode_is_rejected(tmp_path, capsys):
