@@ -26,10 +26,11 @@ three rows, the rates of the move the law applies (status "first_step"):
                -x <= eps <= x <= eps_max
 
 The least violation of those three rows, min sum_j s_j s.t. |rates0_0 + V_0 eps|_j <= L + s_j,
-s >= 0, |eps| <= eps_max, is solved first; where it is above zero (more than FEASIBILITY_MARGIN: not
-even the first step's rates can be met within the relaxation bound) the LP above takes the per-row
-bounds L + s_j* (status "least_violation"). The later steps' rows are not enforced on such a
-step; max_violation_rad_s still reports the whole horizon's.
+s >= 0, |eps| <= eps_max, is solved first; where it is above zero (more than FEASIBILITY_MARGIN: the
+first step's rates cannot be met within the relaxation bound) the same LP without the bound x <= eps_max
+(status "first_step_unbounded"), and only if that is infeasible too (a surface's rate no eps reaches)
+the bounded LP at the per-row bounds L + s_j* (status "least_violation"). The later steps' rows are not
+enforced on such a step; max_violation_rad_s still reports the whole horizon's.
 
 This departs from Sec. IV E, which enforces the rates "for the entire 20-step horizon" and says
 nothing of the infeasible case. Measured (docs/results.md, alpha pulse with half the elevator, the
@@ -43,8 +44,13 @@ unrelaxed first move grew to -26 rad/s until eps_alpha reached its bound and the
 out (commanded elevator rate -6.3 rad/s). Keeping the rows of steps 0 and 1 did worse (90.8 rad/s),
 of steps 0-4 the same as all 20. The first step's rows alone let the LQ's move through now, rate-limited
 (the elevator at -1 rad/s from 2.41 s, 1.00 rad/s peak); the horizon is re-planned at the next step.
+The bound is lifted for the first step only: with it, in moderate turbulence (seed 6) eps_alpha sat on
+|alpha's command| (decayed toward 0 after the pulse) while the LQ's first move asked up to 27 rad/s, and
+the bounded least violation put eps_P and eps_beta on their bounds for ~0.2 rad/s of it: 27.2 rad/s
+commanded; without it 1.02 rad/s, eps_P 0, eps_alpha within -1.9..+2.9 deg. (Over the horizon the bound
+stays: without it eps_alpha ran away to -38 deg, above.)
 
-Solving (settings.direct, default): the three problems are taken to CVXPY's canonical data once
+Solving (settings.direct, default): the four problems are taken to CVXPY's canonical data once
 (controller.lp_canonical) and each step is solved by DAQP's own API; when DAQP gives no verdict,
 ``problem.solve()`` with settings.solver (then HiGHS) decides, counted in ``direct_fallbacks``.
 direct=False: ``problem.solve()`` only. The law calls ``limit`` (the inactive test first, on the
@@ -79,7 +85,8 @@ class LimiterError(RuntimeError):
 class LimiterResult:
     """eps: (3,) change to the reference (P rad/s, alpha rad, beta rad).
     status: "disabled", "inactive" (eps = 0 feasible), "optimal" (the horizon's rates met), "first_step"
-    (no eps meets the horizon's: the first step's met) or "least_violation" (not even the first step's).
+    (no eps meets the horizon's: the first step's met), "first_step_unbounded" (the first step's met
+    beyond the relaxation bound) or "least_violation" (not even the first step's).
     max_violation_rad_s: max predicted |rate| - limit after relaxation (<= 0 when satisfied).
     solve_ms: wall time spent in CVXPY (0 when no solve was needed)."""
 
@@ -121,6 +128,14 @@ class CommandLimiter:
                                       self.eps_first <= self.x_first, -self.x_first <= self.eps_first,
                                       self.x_first <= self.eps_max])
         assert self.first_step.is_dcp(dpp=True)
+        # the same without the relaxation bound: where the first step cannot be met within it
+        self.eps_free = cp.Variable(3, name="eps_first_step_unbounded")
+        self.x_free = cp.Variable(3, name="x_first_step_unbounded")
+        pred_free = self.rates0_first + self.v_first @ self.eps_free
+        self.first_step_unbounded = cp.Problem(cp.Minimize(self.weights @ self.x_free),
+                                               [pred_free <= self.bounds_first, pred_free >= -self.bounds_first,
+                                                self.eps_free <= self.x_free, -self.x_free <= self.eps_free])
+        assert self.first_step_unbounded.is_dcp(dpp=True)
         self.slack = cp.Variable(3, name="violation")  # s >= 0 as a constraint: keeps its canonical column
         self.eps_lv = cp.Variable(3, name="eps_least_violation")
         pred_lv = self.rates0_first + self.v_first @ self.eps_lv
@@ -132,6 +147,7 @@ class CommandLimiter:
         self.main_parameters = (self.v, self.rates0, self.weights, self.bounds, self.eps_max)
         self.first_parameters = (self.v_first, self.rates0_first, self.weights, self.bounds_first, self.eps_max)
         self.lv_parameters = (self.v_first, self.rates0_first, self.bounds_first, self.eps_max)
+        self.free_parameters = (self.v_first, self.rates0_first, self.weights, self.bounds_first)
         self._floor = np.asarray(settings.command_floor, dtype=float)
         self._limit_bounds = np.full(rows, settings.rate_limit_rad_s)  # the main LP's bounds, shared: read-only
         self._limit_bounds.setflags(write=False)
@@ -144,10 +160,14 @@ class CommandLimiter:
             if settings.direct else None
         self.lv_direct = CanonicalLP(self.least_violation, self.lv_parameters, (self.slack, self.eps_lv)) \
             if settings.direct else None
+        self.free_direct = CanonicalLP(self.first_step_unbounded, self.free_parameters, (self.eps_free,)) \
+            if settings.direct else None
         self.main_slices = self.main_direct.slices((self.eps,)) if settings.direct else None
         self.first_slices = self.first_direct.slices((self.eps_first,)) if settings.direct else None
         self.lv_slices = self.lv_direct.slices((self.slack, self.eps_lv)) if settings.direct else None
-        self.direct_problems = tuple(d for d in (self.main_direct, self.first_direct, self.lv_direct) if d is not None)
+        self.free_slices = self.free_direct.slices((self.eps_free,)) if settings.direct else None
+        self.direct_problems = tuple(d for d in (self.main_direct, self.first_direct, self.lv_direct,
+                                                 self.free_direct) if d is not None)
 
     def _warm_up(self, rows: int) -> None:
         """Solve both problems once so CVXPY's one-time compilation is not paid in the loop."""
@@ -159,7 +179,7 @@ class CommandLimiter:
         self.v_first.value = np.eye(3)
         self.rates0_first.value = np.zeros(3)
         self.bounds_first.value = np.ones(3)
-        for problem in (self.problem, self.first_step, self.least_violation):
+        for problem in (self.problem, self.first_step, self.least_violation, self.first_step_unbounded):
             self._solve(problem, 0.0)
 
     def _solve(self, problem: cp.Problem, t_s: float) -> None:
@@ -263,7 +283,14 @@ class CommandLimiter:
             slack, eps_lv = found_lv
             if float(slack.max()) <= FEASIBILITY_MARGIN:
                 status, bounds_first = "first_step", self._limit_first
-            else:
+            else:  # not within the relaxation bound: without it, if the rows can be met at all
+                verdict, found = self._run(self.first_step_unbounded, self.free_direct, self.free_slices,
+                                           self.free_parameters, (sens_first, rates_first, weights, self._limit_first),
+                                           (self.eps_free,), t_s)
+                if verdict == "optimal":
+                    eps = found[0]
+                    achieved = lp_kernels.max_abs_affine(rates0, sens, eps) - limit
+                    return LimiterResult(eps, "first_step_unbounded", achieved, 1e3 * (time.perf_counter() - start))
                 status, bounds_first = "least_violation", limit + np.maximum(slack, 0.0) + FEASIBILITY_MARGIN
             verdict, found = self._run(self.first_step, self.first_direct, self.first_slices, self.first_parameters,
                                        (sens_first, rates_first, weights, bounds_first, eps_max), (self.eps_first,),

@@ -63,8 +63,8 @@ class PilotCommand:
 @dataclass(frozen=True)
 class LimiterReport:
     """What a command limiter did this step. eps: (P rad/s, alpha rad, beta rad) added to the
-    reference; status: inactive, optimal, first_step, least_violation, disabled (or the law's own word);
-    max_violation_rad_s: largest predicted surface rate minus the rate bound (<= 0: met)."""
+    reference; status: inactive, optimal, first_step, first_step_unbounded, least_violation, disabled
+    (or the law's own word); max_violation_rad_s: largest predicted surface rate minus the rate bound (<= 0: met)."""
 
     eps: np.ndarray
     status: str

@@ -100,8 +100,9 @@ HISTORY_TRUE = [
                                     "columns are in deg"),
     Column("lp_status", "-", "", "LP limiter's outcome: inactive (no relaxation needed), optimal (the horizon's "
                                  "rates met), first_step (no relaxation meets the horizon's: the first step's rates "
-                                 "met, controller.limiter), least_violation (not even the first step's: their least "
-                                 "violation), disabled", "text"),
+                                 "met, controller.limiter), first_step_unbounded (the first step's met beyond the "
+                                 "relaxation bound), least_violation (not even so: their least violation), "
+                                 "disabled", "text"),
     Column("lp_max_violation_rad_s", "rad/s", "", "largest predicted surface rate over the horizon minus the "
                                                   "1 rad/s limit, after relaxation (<= 0: met)"),
     Column("mach", "-", "", "Mach number"),
@@ -286,7 +287,8 @@ CAMPAIGN_ROWS = Table("campaign rows", "rows.parquet", "one row per campaign run
                           Column("peak_rate_rad_s", "rad/s", "", "peak surface rate demand, any surface"),
                           Column("t_end_s", "s", "", "t_s of the last history row"),
                           Column("lp_active_steps", "count", "", "steps the LP limiter solved (status optimal, "
-                                                                 "first_step or least_violation)", "int"),
+                                                                 "first_step, first_step_unbounded or "
+                                                                 "least_violation)", "int"),
                           Column("least_disk_margin_db", "dB", "", "least frozen-time disk gain margin over the run "
                                                                    "and the three loops broken one at a time at the "
                                                                    "actuator commands (controller.margins; nan in rows "

@@ -213,20 +213,24 @@ def test_least_violation_loosens_only_the_rows_eps_cannot_fix():
     assert res.eps[0] == pytest.approx(-0.4, abs=1e-5)
 
 
-def test_relaxation_cannot_exceed_the_command():
-    """|eps_i| <= max_relaxation * max(|r_i|, floor_i): fixing this rate would need eps_alpha = -0.05
-    rad against a 1-deg alpha command, so the limiter stops at the bound and says it is short."""
+def test_relaxation_bound_holds_over_the_horizon_and_is_lifted_for_the_first_step():
+    """|eps_i| <= max_relaxation * max(|r_i|, floor_i) in the horizon's LP and the first step's: fixing a
+    rate that needs eps_alpha = -0.05 rad against a 1-deg alpha command is beyond it. At step 1 the
+    fallback then leaves the row (first_step, eps = 0); at step 0 (the move applied) the first step's
+    rows are met without the bound (first_step_unbounded)."""
     settings = LimiterSettings()
     lim = CommandLimiter(settings, 20)
-    v = np.zeros((60, 3))
-    v[0, 1] = 20.0  # rad/s per rad of alpha relaxation
-    rates0 = np.zeros(60)
-    rates0[0] = 2.0
     alpha_cmd = math.radians(1.0)
-    res = lim.solve(rates0, v, np.array([0.0, alpha_cmd, 0.0]), t_s=0.7)
-    assert res.status == "least_violation"
-    assert abs(res.eps[1]) == pytest.approx(alpha_cmd * settings.max_relaxation, rel=1e-5)
-    assert res.max_violation_rad_s == pytest.approx(1.0 - 20.0 * alpha_cmd, abs=1e-5)
+    for row, status, eps_alpha in ((3, "first_step", 0.0), (0, "first_step_unbounded", -0.05)):
+        v = np.zeros((60, 3))
+        v[row, 1] = 20.0  # rad/s per rad of alpha relaxation
+        rates0 = np.zeros(60)
+        rates0[row] = 2.0
+        res = lim.solve(rates0, v, np.array([0.0, alpha_cmd, 0.0]), t_s=0.7)
+        assert res.status == status
+        assert res.eps[1] == pytest.approx(eps_alpha, abs=1e-7)
+        assert abs(res.eps[0]) < 1e-12 and abs(res.eps[2]) < 1e-12
+        assert res.max_violation_rad_s == pytest.approx(1.0 if row == 3 else 0.0, abs=1e-6)
 
 
 def test_limiter_nan_is_a_clear_error():

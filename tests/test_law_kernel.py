@@ -98,10 +98,10 @@ def test_compiled_step_equals_the_reference_paper_law(loop_setup):
     assert seen.get("inactive", 0) > 0 and seen.get("optimal", 0) > 0, seen
 
 
-def test_compiled_step_equals_the_reference_least_violation(loop_setup):
+def test_compiled_step_equals_the_reference_in_the_limiters_fallback(loop_setup):
     tight = ControllerSettings(limiter=LimiterSettings(rate_limit_rad_s=0.15))
     seen = _fly_both(loop_setup, tight, seconds=0.8)
-    assert seen.get("least_violation", 0) > 0, seen
+    assert sum(seen.get(k, 0) for k in ("first_step", "first_step_unbounded", "least_violation")) > 0, seen
 
 
 @pytest.mark.parametrize("change", [dict(reference_preview=False), dict(limiter=LimiterSettings(enabled=False)),

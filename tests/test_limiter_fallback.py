@@ -56,24 +56,35 @@ def test_first_step_relaxes_the_least_where_its_move_exceeds_the_bound():
     assert (rates[:3] + sens[:3] @ res.eps)[0] == pytest.approx(-1.0, abs=1e-7)
 
 
-def test_first_step_least_violation_when_the_relaxation_bound_binds():
-    """The first move at -40 rad/s needs eps_alpha = -0.0473 rad, beyond the alpha command's 0.0444:
-    least violation of the first step's rows, eps_alpha at its bound."""
+def test_first_step_beyond_the_relaxation_bound_without_borrowing():
+    """The first move at -40 rad/s needs eps_alpha = -0.0473 rad, beyond the alpha command's 0.0444: the
+    first step's rows are met without the bound, by eps_alpha alone (the bounded least violation put eps_P
+    and eps_beta at their bounds too, for ~0.2 rad/s of the elevator's 39 rad/s excess)."""
     lim = CommandLimiter(LimiterSettings(), 20)
     rates, sens = _recorded_step()
     rates[0] = -40.0
     res = lim.solve(rates, sens, COMMAND_NORM, t_s=2.41)
-    assert res.status == "least_violation"
-    assert res.eps[1] == pytest.approx(-COMMAND_NORM[1], rel=1e-6)
-    assert res.max_violation_rad_s > 0.0
+    assert res.status == "first_step_unbounded"
+    assert res.eps[1] == pytest.approx((-40.0 + 1.0) / 824.9757, rel=1e-3)
+    assert abs(res.eps[0]) < 1e-9 and abs(res.eps[2]) < 1e-9
+    assert np.max(np.abs(rates[:3] + sens[:3] @ res.eps)) <= 1.0 + 1e-6
 
 
-def test_oracle_half_elevator_keeps_the_commanded_rates_within_the_bound():
-    """The alpha pulse with half the elevator at 1 s, the failure told (truth, noise-free): the peak
-    commanded surface rate and the roll coupling pass (before the first-step fallback: 6.27 rad/s and
-    0.063 rad/s; never told: 1.00 and 0.0001)."""
-    record = fly_record(scenario.resolve("alpha-pulse-elevator-failure"), "truth")
+@pytest.mark.parametrize("case", ["noise-free", "moderate seed 6"])
+def test_oracle_half_elevator_keeps_the_commanded_rates_within_the_bound(case):
+    """The alpha pulse with half the elevator at 1 s, the failure told (truth): the peak commanded surface
+    rate within the bound. Noise-free (before the first-step fallback: 6.27 rad/s, roll coupling 0.063
+    rad/s; never told: 1.00 and 0.0001); in moderate turbulence, seed 6 (the first step beyond the
+    relaxation bound on 107 steps: before it was lifted there, 27.2 rad/s)."""
+    if case == "noise-free":
+        s = scenario.resolve("alpha-pulse-elevator-failure")
+    else:
+        from harness.ident_study import case_scenario
+        s = case_scenario("elevator50", "switch", "moderate", "filter_error", 6)
+    record = fly_record(s, "truth")
     claims = {c.claim_id: c for c in record.claims}
     assert record.status == "completed"
-    assert claims["surface_rates_limited"].value <= 1.0 + 1e-6, claims["surface_rates_limited"]
-    assert claims["no_roll_coupling"].verdict == "PASS" and claims["beta_stays_zero"].verdict == "PASS"
+    assert claims["surface_rates_limited"].verdict == "PASS", claims["surface_rates_limited"]
+    if case == "noise-free":
+        assert claims["surface_rates_limited"].value <= 1.0 + 1e-6
+        assert claims["no_roll_coupling"].verdict == "PASS" and claims["beta_stays_zero"].verdict == "PASS"

@@ -20,7 +20,8 @@ from harness import run, scenario as scen
 
 EPS_TOL = 1e-9  # rad/s, rad: against HiGHS's simplex through problem.solve() (a vertex, exact)
 # the recording's limiter: a 0.5-rad/s bound, so that the horizon's LP is infeasible on many steps and
-# the first step's on some (with 1 rad/s the run has one such step since the first-step fallback)
+# the first step's within the relaxation bound on some (with 1 rad/s the run has one such step since the
+# first-step fallback)
 RECORDED = LimiterSettings(rate_limit_rad_s=0.5)
 
 
@@ -31,8 +32,8 @@ def _settings(**change) -> LimiterSettings:
 @pytest.fixture(scope="module")
 def recorded_steps(tmp_path_factory):
     """Limiter inputs of every step where the LP ran, alpha pulse with half the elevator (truth),
-    limiter bound 0.5 rad/s (RECORDED): optimal steps and infeasible ones (first step, least
-    violation)."""
+    limiter bound 0.5 rad/s (RECORDED): optimal steps and infeasible ones (first step, first step
+    without the relaxation bound)."""
     from harness import laws
     steps = []
     original = CommandLimiter.limit
@@ -54,10 +55,10 @@ def recorded_steps(tmp_path_factory):
     return steps
 
 
-def test_recording_has_optimal_first_step_and_least_violation_steps(recorded_steps):
+def test_recording_has_optimal_and_first_step_steps(recorded_steps):
     statuses = [s[4] for s in recorded_steps]
     assert statuses.count("optimal") >= 20 and statuses.count("first_step") >= 10
-    assert statuses.count("least_violation") >= 10
+    assert statuses.count("first_step_unbounded") >= 10
 
 
 def test_canonical_data_equals_cvxpy_data_at_random_parameters():
@@ -84,6 +85,7 @@ def test_each_lp_direct_equals_problem_solve_on_recorded_steps(recorded_steps):
     direct_main = CanonicalLP(lim.problem, lim.main_parameters, (lim.eps,))
     direct_first = CanonicalLP(lim.first_step, lim.first_parameters, (lim.eps_first,))
     direct_lv = CanonicalLP(lim.least_violation, lim.lv_parameters, (lim.slack, lim.eps_lv))
+    direct_free = CanonicalLP(lim.first_step_unbounded, lim.free_parameters, (lim.eps_free,))
     s = lim.settings
     infeasible = {"main": 0, "first": 0}
 
@@ -102,7 +104,7 @@ def test_each_lp_direct_equals_problem_solve_on_recorded_steps(recorded_steps):
             same_optimum(lim.problem, sol, lim.eps, t_s)
             continue
         infeasible["main"] += 1
-        if sol.verdict != "infeasible":  # DAQP cycling on the horizon's LP at 2.54 s (exit flag -2): no verdict
+        if sol.verdict != "infeasible":  # DAQP cycling on the horizon's LP (exit flag -2; 4 of 146): no verdict
             infeasible["no verdict"] = infeasible.get("no verdict", 0) + 1
             assert sol.verdict.startswith("no verdict"), t_s
         lv_values = (sens[:3], rates0[:3], main_values[3][:3], main_values[4])
@@ -114,14 +116,19 @@ def test_each_lp_direct_equals_problem_solve_on_recorded_steps(recorded_steps):
         reached = np.abs(rates0[:3] + sens[:3] @ lv.values[lim.eps_lv]) - s.rate_limit_rad_s  # (eps: not unique)
         assert np.all(reached <= np.maximum(lv.values[lim.slack], 0.0) + 1e-9), t_s
         slack = lv.values[lim.slack]
-        if slack.max() > FEASIBILITY_MARGIN:
+        if slack.max() > FEASIBILITY_MARGIN:  # not within the relaxation bound: the first step without it
             infeasible["first"] += 1
-        first_values = (sens[:3], rates0[:3], main_values[2], main_values[3][:3] + np.maximum(slack, 0.0) + (
-            FEASIBILITY_MARGIN if slack.max() > FEASIBILITY_MARGIN else 0.0), main_values[4])
+            free_values = (sens[:3], rates0[:3], main_values[2], main_values[3][:3])
+            _set(lim.free_parameters, free_values)
+            lim._solve(lim.first_step_unbounded, t_s)
+            same_optimum(lim.first_step_unbounded, direct_free.solve(free_values), lim.eps_free, t_s)
+            continue
+        first_values = (sens[:3], rates0[:3], main_values[2], main_values[3][:3], main_values[4])
         _set(lim.first_parameters, first_values)
         lim._solve(lim.first_step, t_s)
         same_optimum(lim.first_step, direct_first.solve(first_values), lim.eps_first, t_s)
-    assert infeasible["main"] >= 20 and infeasible["first"] >= 10 and infeasible.get("no verdict", 0) <= 1, infeasible
+    assert infeasible["main"] >= 20 and infeasible["first"] >= 10, infeasible
+    assert infeasible.get("no verdict", 0) <= 0.05 * infeasible["main"], infeasible
 
 
 @pytest.mark.parametrize("solver", ["HIGHS", "CLARABEL"])
@@ -139,29 +146,29 @@ def test_limiter_direct_equals_cvxpy_path_on_recorded_steps(recorded_steps, solv
         a = direct.solve(rates0, sens, cmd, t_s)
         b = reference.solve(rates0, sens, cmd, t_s)
         assert a.status == b.status == status, t_s
-        if status in ("optimal", "first_step"):
+        if status in ("optimal", "first_step", "first_step_unbounded"):
             assert np.max(np.abs(a.eps - b.eps)) < (EPS_TOL if solver == "HIGHS" else 1e-6), t_s
         else:
             w = 1.0 / np.maximum(np.abs(cmd), floor)
             assert np.max(np.abs(a.eps - b.eps)) < 5e-4, t_s
             assert a.max_violation_rad_s <= b.max_violation_rad_s + max(cost_slack, 1e-9), t_s
             assert w @ np.abs(a.eps) <= w @ np.abs(b.eps) + 1e3 * cost_slack, t_s
-    # one: the horizon's LP at 2.54 s, which DAQP does not prove infeasible (exit flag -2, cycling);
-    # problem.solve() decides it (the same status and eps as the reference, checked above)
-    assert direct.direct_fallbacks <= 1
+    # the horizon's LP on 4 of its 146 infeasible steps, which DAQP does not prove infeasible (exit flag -2,
+    # cycling); problem.solve() decides them (the same status and eps as the reference, checked above)
+    assert direct.direct_fallbacks <= 0.05 * sum(status != "optimal" for *_, status in recorded_steps)
 
 
 def test_no_daqp_verdict_falls_back_to_problem_solve(recorded_steps, monkeypatch):
     lim = CommandLimiter(_settings(direct=True), 20)
     reference = CommandLimiter(_settings(direct=False), 20)
     monkeypatch.setattr(lp_canonical.daqp, "solve", lambda *a, **k: (np.zeros(a[1].size), 0.0, -4, {"iterations": 0}))
-    picked = [s for s in recorded_steps if s[4] == "least_violation"][:2] + \
+    picked = [s for s in recorded_steps if s[4] == "first_step_unbounded"][:2] + \
              [s for s in recorded_steps if s[4] == "first_step"][:2] + \
              [s for s in recorded_steps if s[4] == "optimal"][:2]
     for rates0, sens, cmd, t_s, status in picked:
         a, b = lim.solve(rates0, sens, cmd, t_s), reference.solve(rates0, sens, cmd, t_s)
         assert a.status == b.status == status and np.allclose(a.eps, b.eps, atol=1e-12)
-    # least violation and first step: main, least violation, first step; optimal: main
+    # first step (with or without the bound): main, least violation, first step's LP; optimal: main
     assert lim.direct_fallbacks == 2 * 3 + 2 * 3 + 2
 
 
@@ -218,7 +225,7 @@ def test_daqp_leaves_the_shared_bounds_and_senses_unchanged(recorded_steps):
     kept = [(d._blower.copy(), d._sense.copy()) for d in lim.direct_problems]
     for rates0, sens, cmd, t_s, _ in recorded_steps:
         lim.solve(rates0, sens, cmd, t_s)
-    assert len(lim.direct_problems) == 3
+    assert len(lim.direct_problems) == 4
     for d, (blower, sense) in zip(lim.direct_problems, kept):
         assert np.array_equal(d._blower, blower) and np.array_equal(d._sense, sense)
     assert not lim.main_direct._sense2.any()  # the two-sided rows' senses: all inequalities, still
