@@ -14,7 +14,8 @@ bl <= A x <= bu: a row that is another's exact negative is folded into it (the l
 same ``problem.solve()`` is the reference (tests/test_lp_direct.py) and the fallback when
 DAQP gives no verdict. Variable values are read at their canonical columns.
 
-``presolve=True`` (the limiter's least-violation LP: 63 columns, 186 rows, ~0.4 ms in DAQP):
+``presolve=True`` (built for the limiter's 60-row least-violation LP: 63 columns, 186 rows, ~0.4 ms in DAQP;
+unused by the limiter since its fallback keeps the first step's 3 rows, session 10; tested on random LPs):
 rows that cannot be active within the bounds set by the singleton rows are dropped and the
 columns then left alone (slacks) fixed, DAQP solves the rest (~16 slacks), and the point must
 satisfy every row of the full LP, else the full LP is solved (``_solve_presolved``).
