@@ -170,24 +170,24 @@ def _verdicts(rec):
 
 
 @pytest.mark.parametrize("plant", ["truth", pytest.param("jsbsim", marks=pytest.mark.slow)])
-@pytest.mark.parametrize("variant, failing", [
-    ("frozen", {"bank_held_after_3s", "p_tracking_rms_after_failure", "surface_rates_limited"}),
-    ("frozen-jacobian", set()),
-])
-def test_variants_on_the_paper_roll(variant, failing, plant):
-    """Issue 22's table, as validate flies it (harness.cli.validate.law_variant): everything frozen
-    fails 3 of the 13 claims (truth: bank error 14.5 deg, 6.2 rad/s); only the Jacobian frozen passes
-    them all (4.31 deg, the pointwise law's 4.20). Findings: no FAIL gates."""
+@pytest.mark.parametrize("variant", ["frozen", "frozen-jacobian"])
+def test_variants_on_the_paper_roll(variant, plant):
+    """Issue 22's table, as validate flies it (harness.cli.validate.law_variant): both frozen variants pass
+    the 13 claims (truth: bank error after 3 s 4.63 deg everything frozen, 4.31 deg the Jacobian frozen, the
+    pointwise law's 4.20; docs/laws.md). Everything frozen failed 3 of them (14.5 deg, 6.2 rad/s) through the
+    limiter's fallback before session 10's first-step rows (controller/limiter.py), whose step with the
+    relaxation bound lifted it flies (`first_step_unbounded`). Findings: no FAIL gates."""
     from harness.cli.validate import law_variant
     rec = fly_record(law_variant(scenario.resolve(ROLL), "linearization", variant), plant)
     assert rec.status == "completed" and rec.info["law"]["name"] == f"rh-lq ({variant})"
     assert rec.info["label"] == f"{ROLL}+linearization={variant}"
     v = _verdicts(rec)
-    assert len(v) == 13 and {k for k, c in v.items() if c.verdict == "FAIL"} == failing
-    assert all(c.verdict == "PASS" for k, c in v.items() if k not in failing)
+    assert len(v) == 13 and all(c.verdict == "PASS" for c in v.values()), {k: c.verdict for k, c in v.items()}
     assert not any(c.gating for c in rec.claims + rec.criteria if c.verdict == "FAIL")
     bank = v["bank_held_after_3s"].value
-    assert (bank > 12.0) if variant == "frozen" else (bank < 5.0)
+    assert 4.2 < bank < 5.0  # worse than the pointwise law's 4.20 deg on truth, 4.14 on JSBSim (frozen: 4.63, 4.37)
+    if variant == "frozen":
+        assert "first_step_unbounded" in set(rec.history.frame()["lp_status"])
     assert rec.modes.frame().shape[0] == 50  # the frozen-time analysis asked of the variant
 
 
