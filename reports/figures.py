@@ -292,7 +292,7 @@ def difference_figure(truth: dict, jsb: dict, title: str):
             t, d = diff_series(truth["df"], jsb["df"], col)
             ax.plot(t, d, color="k", lw=0.9)
             ax.set_ylabel(label)
-            ax.grid(True, alpha=0.3)
+            plots.grid_on(ax)
         for ax in axes[-2:]:
             ax.set_xlabel("time t (s)")
         fig.subplots_adjust(left=DIFF_LEFT_IN / width, right=1 - plots.RIGHT_IN / width, wspace=0.62,

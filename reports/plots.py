@@ -25,7 +25,7 @@ from matplotlib.figure import Figure
 from matplotlib.layout_engine import PlaceHolderLayoutEngine
 
 from reports.plots_agg import AggCanvas, title_lines  # noqa: F401  (the report's canvas; re-exported)
-from reports.plots_axes import _REUSED, _forget_reused, new_axes, reused_axes  # noqa: F401  (re-exported)
+from reports.plots_axes import _REUSED, _forget_reused, grid_on, new_axes, reused_axes  # noqa: F401  (re-exported)
 
 PLANT_COLOR = {"truth": "tab:blue", "jsbsim": "tab:red"}
 PLANT_LINE = {"truth": ("-", "o"), "jsbsim": ("--", "x")}  # (line style, marker)
@@ -221,7 +221,7 @@ def _draw_panel(ax, series: list[Series], panel: Panel, onsets: list[float], ref
     for t in onsets:
         ax.axvline(t, label=f"failure onset ({t:.2f} s)", **FAILURE_STYLE)
     ax.set_ylabel(panel.ylabel)
-    ax.grid(True, alpha=0.3)
+    grid_on(ax)
 
 
 LEGEND_GROUP = "legend:"  # an artist's gid: the legend entry it shares with the artists of the same gid

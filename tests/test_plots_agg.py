@@ -238,3 +238,53 @@ def test_a_long_title_wraps_inside_its_figure_and_a_short_one_stays_one_line():
         assert box.y1 <= figure_box.y1
         legend = fig.legends[0].get_window_extent(renderer)
         assert legend.y1 <= box.y0 + 1.0, (legend, box)  # the legend starts below the title's last line
+
+
+def _tick_part_draws(monkeypatch, fig) -> tuple[int, int, np.ndarray]:
+    """(draws of the ticks' grid lines and marks, draws of their labels by Text.draw, the pixels) of one draw."""
+    from matplotlib.lines import Line2D
+    from matplotlib.text import Text
+    drawn = []
+    for cls in (Line2D, Text):
+        original = cls.draw
+        monkeypatch.setattr(cls, "draw", lambda self, r, _o=original: (drawn.append(id(self)), _o(self, r))[1])
+    pixels = _pixels(fig, plots.AggCanvas)
+    monkeypatch.undo()
+    ticks = [t for ax in fig.axes for axis in (ax.xaxis, ax.yaxis) for t in axis.majorTicks]
+    lines = {id(getattr(t, n)) for t in ticks for n in ("gridline", "tick1line", "tick2line")}
+    labels = {id(getattr(t, n)) for t in ticks for n in ("label1", "label2")}
+    return sum(d in lines for d in drawn), sum(d in labels for d in drawn), pixels
+
+
+def test_a_report_figure_draws_each_axis_grid_lines_and_tick_marks_at_once_and_matplotlibs_pixels(monkeypatch):
+    lines, labels, together = _tick_part_draws(monkeypatch, _figure(0.37))
+    assert lines == 2 * 4 and labels == 0  # 2 panels x 2 axes: its grid lines once, its tick marks once
+    monkeypatch.setattr(plots_axes.ReportFigure, "ticks_together", False)
+    lines, labels, apart = _tick_part_draws(monkeypatch, _figure(0.37))
+    assert lines > 40 and labels > 10  # matplotlib's own: each tick's grid line, mark and label
+    assert together.shape == apart.shape and int(np.abs(together.astype(int) - apart).max()) == 0
+    # a tick unlike the others (its grid line red): that axis' ticks drawn one by one, the same pixels again
+    odd = _figure(0.37)
+    odd.axes[0].yaxis.get_major_ticks()[2].gridline.set_color("red")
+    lines, _, together = _tick_part_draws(monkeypatch, odd)
+    assert lines > 2 * 4
+    monkeypatch.setattr(plots_axes.ReportFigure, "ticks_together", False)
+    odd = _figure(0.37)
+    odd.axes[0].yaxis.get_major_ticks()[2].gridline.set_color("red")
+    _, _, apart = _tick_part_draws(monkeypatch, odd)
+    assert int(np.abs(together.astype(int) - apart).max()) == 0 and int(np.abs(together.astype(int) - apart).max()) == 0
+
+
+def test_a_reused_figure_sets_its_grid_once(monkeypatch):
+    from matplotlib.axes import Axes
+    plots._REUSED.clear()
+    calls = []
+    original = Axes.grid
+    monkeypatch.setattr(Axes, "grid", lambda self, *a, **k: (calls.append(id(self)), original(self, *a, **k))[1])
+    plots.overlay(_series(0.0), _panels(2), "case 0", reuse=True)
+    assert len(set(calls)) == 3  # made: its three panels' grids set
+    calls.clear()
+    for k in (1, 2):
+        fig = plots.overlay(_series(0.1 * k), _panels(2), f"case {k}", reuse=True)
+    assert calls == []  # the same figure again: its panels' grids kept, not set again for each figure
+    assert all(t.gridline.get_visible() and t.gridline.get_alpha() == 0.3 for ax in fig.axes for t in ax.yaxis.majorTicks)
