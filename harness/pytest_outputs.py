@@ -100,7 +100,7 @@ def write_session_file(path: Path, records: list[dict]) -> None:
 
 def build_session_report(records: list[dict], out: Path) -> tuple[tuple, str, list[str]]:
     """(paths built, "" or why not, the warnings the build raised): the report of every run folder of
-    the session. Warnings (e.g. WeasyPrint's about a missing system library) are recorded, not raised,
+    the session. Warnings (e.g. a library's deprecation warning) are recorded, not raised,
     so ``-W error`` cannot cost the report, and the summary shows them."""
     import warnings
     run_dirs = [Path(r["run_dir"]) for r in records if r["kind"] == "run" and (Path(r["run_dir"]) / "run.json").is_file()]

@@ -14,8 +14,8 @@ Structure (verdict first, what a reviewer reads in its first pages, the rest out
 
 Runs are grouped into cases (reports.cases): one per run label, each flown on one or more plants.
 Data flow: reports.runs.load_run (one dict per folder) -> cases -> reports.document.Document ->
-reports.render.render_document (one Jinja2 template -> self-contained HTML; WeasyPrint -> PDF of the
-same HTML, with outline, page numbers, numbered figures and tables). The figures (the slow part) are
+reports.render.render_document (one Jinja2 template -> self-contained HTML; Typst -> PDF of the
+same Document, with outline, page numbers, numbered figures and tables). The figures (the slow part) are
 drawn in parallel processes (reports.pool).
 
 Extending: add a module reports/<topic>.py with a function decorated
@@ -139,10 +139,10 @@ def build_document(runs: list[dict], generated: str, workers: int = 1, drawn: di
 
 def build_report(run_dirs: list[Path], out_dir: Path, generated: str | None = None,
                  workers: int | None = None, pdf: bool = True, progress=None, early=None) -> tuple[Path, Path | None]:
-    """Write report.html and report.pdf into out_dir; return their paths (pdf None if WeasyPrint
-    cannot run on this machine, the reason on stderr, or if ``pdf`` is False). ``workers``: processes
-    drawing the figures and laying the PDF out (default: the CPUs this process may use; the HTML's bytes
-    and the PDF's pages do not depend on it). ``progress``: called with a line as each stage starts
+    """Write report.html and report.pdf into out_dir; return their paths (pdf None if Typst
+    cannot make it, the reason on stderr, or if ``pdf`` is False). ``workers``: processes
+    drawing the figures (default: the CPUs this process may use; the HTML's bytes and the PDF's do not
+    depend on it). ``progress``: called with a line as each stage starts
     (loading, figures, HTML, PDF), or None. ``early``: a reports.early.Drawn (runs loaded and figures drawn
     while validate flew), or None."""
     say = progress or (lambda line: None)

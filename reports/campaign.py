@@ -248,7 +248,7 @@ def campaign_banner(camp: dict) -> BannerLine:
 
 def build_campaign_report(dirs: list[Path], out_dir: Path, generated: str | None = None):
     """Write report.html and report.pdf (the run reports' names) for the campaign folders ``dirs``
-    into out_dir; return their paths (the PDF None where WeasyPrint cannot run)."""
+    into out_dir; return their paths (the PDF None, the reason on stderr, when Typst cannot make it)."""
     from reports.render import render_document
     camps = [load_campaign(Path(d)) for d in dirs]
     doc = Document(title="vvroll campaign report" if len(camps) > 1 else f"vvroll campaign: {camps[0]['name']}",

@@ -9,6 +9,7 @@ time ("Figure 3", "Table 2"); section numbers ("2.1") likewise.
 
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass, field
 from typing import Union
 
@@ -34,7 +35,7 @@ class Table:
     css: str = ""  # a class of the whole table ("matrix": the first page's summary)
     widths: list = field(default_factory=list)  # column widths in % of the page (empty: the layout's own)
     # False: the PDF prints the caption and a line saying where the rows are (the HTML report), not the rows:
-    # for a long appendix table read on screen if at all (WeasyPrint lays a table cell out in ~3 ms)
+    # for a long appendix table read on screen if at all
     in_print: bool = True
     # the table the PDF prints in its place, under the same number and caption: a condensed form (rows
     # folded, fewer columns) of a large table whose content the print also has elsewhere; its note says
@@ -137,3 +138,45 @@ class Document:
     sections: list[Section] = field(default_factory=list)
     generated: str = ""
     front: list = field(default_factory=list)  # blocks after the banner, before the contents (page 1)
+
+
+def _slug(text: str) -> str:
+    return re.sub(r"[^a-z0-9]+", "-", text.lower()).strip("-") or "section"
+
+
+def number_document(doc: Document) -> list[dict]:
+    """Give every section a number ("2.1") and a unique anchor, every figure and captioned table
+    its number in document order; return the table of contents (title, number, anchor, level)."""
+    toc, used = [], set()
+    counters = {"figure": 0, "table": 0}
+
+    def walk(sections: list[Section], prefix: str, level: int):
+        for i, s in enumerate(sections, 1):
+            s.number = f"{prefix}{i}"
+            anchor = s.anchor or _slug(s.title)
+            base, k = anchor, 2
+            while anchor in used:
+                anchor, k = f"{base}-{k}", k + 1
+            used.add(anchor)
+            s.anchor = anchor
+            s.level = level
+            toc.append({"title": s.title, "number": s.number, "anchor": anchor, "level": level})
+            for b in s.blocks:
+                if isinstance(b, Figure):
+                    counters["figure"] += 1
+                    b.number = counters["figure"]
+                elif isinstance(b, Table) and b.caption:
+                    counters["table"] += 1
+                    b.number = counters["table"]
+                if isinstance(b, Table):
+                    b.where = f"section {s.number} ({s.title})"
+            walk(s.subsections(), s.number + ".", level + 1)
+
+    for b in doc.front:  # the first page's table(s): numbered first
+        if isinstance(b, Table) and b.caption:
+            counters["table"] += 1
+            b.number = counters["table"]
+        if isinstance(b, Table):
+            b.where = "the first page"
+    walk(doc.sections, "", 1)
+    return toc

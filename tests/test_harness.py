@@ -161,9 +161,11 @@ def test_report_from_real_runs(tmp_path_factory, tmp_path, built_report):
     for section in ("Verdicts", "Flight condition and trim", "Derivative set", "Settings",
                     "Plant agreement", "Controller timing"):
         assert section in pdf_text, section
+    # every claim's name (a line may break inside it: after a hyphen, or at a cell's break opportunity)
+    unbroken = "".join(pdf_text.replace("\u200b", "").split())
     for name, cs in [("vv-roll-rudder-failure", "roll"), ("alpha-pulse", "alpha_pulse")]:
         for c in metrics.CLAIMS[cs]:
-            assert c.claim_id in pdf_text, c.claim_id
+            assert c.claim_id in unbroken, c.claim_id
     again, _ = build_report(dirs, tmp_path / "again", generated="TEST")
     assert again.read_text() == text
 

@@ -1,6 +1,6 @@
 """The report drawn by several processes (reports.pool) is the report drawn by one: same HTML
 bytes; a dead figure worker costs nothing but time; RGB figures are the same pixels as
-matplotlib's RGBA PNG; the PDF reads the figures from files. Short truth runs (~10 s)."""
+matplotlib's RGBA PNG. Short truth runs (~10 s)."""
 
 import base64
 import dataclasses
@@ -16,7 +16,7 @@ from harness import scenario
 from harness.run import run_scenario
 from reports import plots, pool
 from reports.build import build_document, load_run
-from reports.render import images_to_files, render_html
+from reports.render import render_html
 
 
 @pytest.fixture(scope="module")
@@ -90,14 +90,6 @@ def test_rgb_figure_has_the_pixels_of_matplotlibs_rgba_png():
     assert np.array_equal(np.asarray(ours), rgba[..., :3])
     fig.patch.set_alpha(0.0)  # a transparent figure keeps its alpha channel
     assert Image.open(io.BytesIO(base64.b64decode(plots.png_b64(fig)))).mode == "RGBA"
-
-
-def test_embedded_figures_go_to_files_for_the_pdf(tmp_path):
-    png = base64.b64encode(b"\x89PNG fake").decode()
-    html = f'<p>a</p><img alt="x" src="data:image/png;base64,{png}"><img src="data:image/png;base64,{png}">'
-    out = images_to_files(html, tmp_path)
-    assert "base64" not in out and out.count('src="file://') == 2
-    assert (tmp_path / "figure-2.png").read_bytes() == b"\x89PNG fake"
 
 
 def _sleep(state, key):

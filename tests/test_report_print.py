@@ -43,9 +43,31 @@ def _tables(section):
     return {b.caption.split(" ")[0] + " " + b.caption.split(" ")[1]: b for b in section.blocks if isinstance(b, Table)}
 
 
-def _rendered(section):
+def _printed(doc, folder):
+    """What the PDF is typeset from (reports.pdf.document_data): its texts, one a line, and its cells' texts."""
+    from reports import pdf
+    data = pdf.document_data(doc, folder)
+    texts, cells = [], []
+
+    def walk(x):
+        if isinstance(x, dict):
+            if "rows" in x:
+                cells.extend(c[0].replace(pdf.ZWSP, "") for row in x["rows"] for c in row)
+            for v in x.values():
+                walk(v)
+        elif isinstance(x, list):
+            for v in x:
+                walk(v)
+        elif isinstance(x, str):
+            texts.append(x.replace(pdf.ZWSP, ""))
+    walk(data)
+    return "\n".join(texts), cells
+
+
+def _rendered(section, tmp_path):
+    """The screen HTML, and the print's texts and cells."""
     doc = Document("Print test", [], [], [Section("Scenarios", [section])], "GEN")
-    return render_html(doc), render_html(doc, for_print=True)
+    return (render_html(doc), *_printed(doc, tmp_path))
 
 
 def test_the_comparison_tables_fold_in_print_what_passes_everywhere_and_keep_every_other_value(tmp_path):
@@ -67,22 +89,19 @@ def test_the_comparison_tables_fold_in_print_what_passes_everywhere_and_keep_eve
         [("b_claim", "truth"), ("b_claim", "jsbsim"), ("d_crit", "truth"), ("d_crit", "jsbsim")]
     assert "the 2 verdicts that pass on every run and plant" in differences.printed.note
     assert "paper claims: a_claim; general criteria: c_crit." in differences.printed.note
-    screen, paper = _rendered(page)
+    screen, paper, cells = _rendered(page, tmp_path)
     assert "Folded in print" not in screen and "Condensed in print" not in screen
-    assert screen.count(">a_claim</td>") == 1 and paper.count(">a_claim</td>") == 0
+    assert screen.count(">a_claim</td>") == 1 and "a_claim" not in cells and "b_claim" in cells
     # every value that did not pass is printed with its verdict; the full tables are named
     for text in ("2.5 FAIL", "3.75 finding (FAIL, not gating)", "2.5 (Δ 2.25)", "0.5 (Δ -3.25)"):
         assert text in paper, text
     where = re.findall(r"Condensed in print: the full table \((\d+) rows of (\d+) columns\) is Table (\d+) of the "
                        r"HTML report, section ([0-9.]+) \(Comparison of the runs\)", paper)
     assert where == [("4", "7", "3", "1.1.2"), ("8", "4", "5", "1.1.2")]
-    pytest.importorskip("weasyprint")
     from pypdf import PdfReader
     from reports.render import render_document
-    _, pdf = render_document(Document("Print test", [], [], [Section("Scenarios", [page])], "GEN"), tmp_path)
-    if pdf is None:
-        pytest.skip("WeasyPrint cannot run here")
-    text = " ".join(" ".join(p.extract_text() for p in PdfReader(str(pdf)).pages).split())
+    _, pdf = render_document(Document("Print test", [], [], [Section("Scenarios", [page])], "GEN"), tmp_path / "r")
+    text = " ".join(" ".join(p.extract_text() for p in PdfReader(str(pdf)).pages).replace("\u200b", "").split())
     assert "2.5 FAIL" in text and "3.75 finding" in text and "Condensed in print" in text
     assert "alpha-pulse+law=lqr: a_claim." in text and "a_claim 0.5" not in text  # folded to its name
 
@@ -149,7 +168,7 @@ def _flown(label, plant, wobble):
     return dict(run, df=pd.DataFrame(cols))
 
 
-def test_the_agreement_tables_print_each_channels_largest_difference_and_its_time():
+def test_the_agreement_tables_print_each_channels_largest_difference_and_its_time(tmp_path):
     import numpy as np
     from reports import scenario_page, trajectory
     truth, jsb = _flown("a", "truth", 0.0), _flown("a", "jsbsim", 0.5)
@@ -167,11 +186,11 @@ def test_the_agreement_tables_print_each_channels_largest_difference_and_its_tim
     assert [r[0] for r in agreement.printed.rows] == ["a", "b"] and len(agreement.printed.header) == 8
     for k, (label, rows) in enumerate((("a", agreement.rows[:7]), ("b", agreement.rows[7:]))):
         assert [c.text for c in agreement.printed.cells()[k][1:]] == [f"{r[3].text} ({r[4].text} s)" for r in rows]
-    _, paper = _rendered(Section("Trajectory", [agreement]))
+    _, paper, _ = _rendered(Section("Trajectory", [agreement]), tmp_path)
     assert "Condensed in print: the full table (14 rows of 5 columns)" in paper
 
 
-def test_columns_the_same_in_every_row_are_named_once_under_the_printed_table():
+def test_columns_the_same_in_every_row_are_named_once_under_the_printed_table(tmp_path):
     from reports.document import FAIL, PASS, Cell, constant_columns_folded
     rows = [[f"run-{i}", "stock", Cell("completed", PASS), Cell("late", FAIL), Cell(f"{i}.5", num=True)]
             for i in range(4)]
@@ -185,6 +204,6 @@ def test_columns_the_same_in_every_row_are_named_once_under_the_printed_table():
     rows[1][1] = "tripled"
     assert constant_columns_folded(Table(table.header, rows, "Runs.")).header == ["run", "control power", "flag",
                                                                                   "value"]
-    _, paper = _rendered(Section("Plant", [Table(table.header, rows, "Runs.", printed=constant_columns_folded(
-        Table(table.header, rows, "Runs.")))]))
+    _, paper, _ = _rendered(Section("Plant", [Table(table.header, rows, "Runs.", printed=constant_columns_folded(
+        Table(table.header, rows, "Runs.")))]), tmp_path)
     assert "The same in every row: status completed. Condensed in print: the full table (4 rows of 5 columns)" in paper

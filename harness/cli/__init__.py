@@ -104,7 +104,7 @@ def _silence_stdout() -> None:
 
 def console_main() -> int:
     """The `vvroll` command: main(), then the heap frozen (gc.freeze) for the interpreter's exit. The
-    process is ending: its last full garbage collection (over WeasyPrint's, pypdf's, CVXPY's objects
+    process is ending: its last full garbage collection (over CVXPY's objects
     and the runs' tables) freed nothing the operating system does not, and was ~0.65 s of the end of
     `validate`. Every file is closed by then (stdout and stderr are flushed by the interpreter); an
     in-process caller of main() keeps its collector. Nothing runs outside the handlers: a Ctrl-C at any
