@@ -25,6 +25,7 @@ from matplotlib.figure import Figure
 from matplotlib.layout_engine import PlaceHolderLayoutEngine
 
 from reports.plots_agg import AggCanvas, title_lines  # noqa: F401  (the report's canvas; re-exported)
+from reports.plots_legend import FigureLegend
 from reports.plots_axes import _REUSED, _forget_reused, grid_on, new_axes, reused_axes  # noqa: F401  (re-exported)
 
 PLANT_COLOR = {"truth": "tab:blue", "jsbsim": "tab:red"}
@@ -224,6 +225,7 @@ def _draw_panel(ax, series: list[Series], panel: Panel, onsets: list[float], ref
     grid_on(ax)
 
 
+FAST_LEGEND = True  # the figure legend drawn by reports.plots_legend (False: matplotlib's Legend)
 LEGEND_GROUP = "legend:"  # an artist's gid: the legend entry it shares with the artists of the same gid
 
 
@@ -303,9 +305,13 @@ def overlay(series: list[Series], panels: list[Panel], title: str, width_in: flo
         fig.set_size_inches(width_in, height)
         fig.subplots_adjust(left=LEFT_IN / width_in, right=1 - RIGHT_IN / width_in, bottom=BOTTOM_IN / height,
                             top=1 - top_in / height, hspace=GAP_IN / PANEL_IN)
-        fig.legend(list(entries.values()), labels, loc="upper center", ncol=ncol, frameon=False,
-                   bbox_to_anchor=(0.5, 1 - title_in / height), borderaxespad=0.1, handlelength=2.0,
-                   columnspacing=1.0, labelspacing=0.25)
+        if FAST_LEGEND:
+            FigureLegend(fig, list(entries.values()), labels, anchor=(0.5, 1 - title_in / height), ncol=ncol,
+                         borderaxespad=0.1, handlelength=2.0, columnspacing=1.0, labelspacing=0.25)
+        else:  # matplotlib's own (tests compare)
+            fig.legend(list(entries.values()), labels, loc="upper center", ncol=ncol, frameon=False,
+                       bbox_to_anchor=(0.5, 1 - title_in / height), borderaxespad=0.1, handlelength=2.0,
+                       columnspacing=1.0, labelspacing=0.25)
         axes[-1].set_xlabel("time t (s)")
         fig.suptitle(escape("\n".join(lines)), y=1 - 0.04 / height, va="top", fontsize=fontsize)
     return fig
