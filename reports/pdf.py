@@ -17,7 +17,10 @@ table is (report.html, its section).
 Deterministic: Typst uses only the fonts matplotlib ships (DejaVu; no system font), and the PDF's date is
 the Document's ``generated`` time (none when that is not a date): the same Document gives the same bytes
 on every machine. Typst closes every outline entry that has children; the top-level entries other than
-the appendices (Section css "appendix") are opened again in the written file (``open_outline``).
+the appendices (Section css "appendix") are opened again in the written file (``open_outline``). The PDF
+is not tagged (``pdf_tags=False``, as WeasyPrint's was not): tagging cost 0.2-0.4 s of a ~2.5-s typesetting
+of validate's report and 1.3 MB, and poppler's tools (pdftotext, pdftoppm) print "Syntax Error: Suspects
+object is wrong type" on Typst's tagged files.
 """
 
 from __future__ import annotations
@@ -163,7 +166,7 @@ def typeset(doc: Document) -> bytes:
         (folder / "main.typ").write_bytes(TEMPLATE.read_bytes())
         try:
             pdf = typst.compile(str(folder / "main.typ"), root=str(folder), font_paths=font_paths(),
-                                ignore_system_fonts=True)
+                                ignore_system_fonts=True, pdf_tags=False)
         except typst.TypstError as exc:
             raise PdfError(f"Typst could not typeset the PDF: {_one_line(exc)}") from None
     return open_outline(pdf, [s.css != "appendix" for s in doc.sections])
@@ -173,9 +176,6 @@ def _one_line(exc) -> str:
     message = " ".join(str(getattr(exc, "message", "") or exc).split())
     hints = [" ".join(str(h).split()) for h in (getattr(exc, "hints", None) or [])]
     return message + "".join(f" (hint: {h})" for h in hints)
-
-
-_OBJ = re.compile(rb"(?:^|[\r\n])(\d+) 0 obj\b")
 
 
 def _ref(key: bytes, body: bytes) -> int | None:
@@ -189,15 +189,13 @@ def open_outline(pdf: bytes, opened: list[bool]) -> bytes:
     top-level entry whose children stay closed makes its count +n exactly (its visible descendants); the sign
     is written in the minus's place, so no byte moves and the cross-reference table stays right. The bytes as
     they are when the outline is not where this expects it (another Typst's layout of the file)."""
-    at = {}
-    for m in _OBJ.finditer(pdf):
-        at.setdefault(int(m.group(1)), m.end())
-
     def body(number):
-        start = at.get(number)
-        return (start, pdf[start:pdf.find(b"endobj", start)]) if start is not None else (None, b"")
-    catalog = re.search(rb"/Type\s*/Catalog", pdf)
-    root = _ref(b"Outlines", pdf[catalog.start():pdf.find(b"endobj", catalog.start())]) if catalog else None
+        """(where the object's text starts, its text up to endobj); Typst writes the outline's objects first."""
+        m = re.search(rb"(?:^|[\r\n])%d 0 obj\b" % number, pdf)
+        return (m.end(), pdf[m.end():pdf.find(b"endobj", m.end())]) if m else (None, b"")
+    catalog = pdf.rfind(b"/Type/Catalog")
+    start = pdf.rfind(b" obj", 0, catalog)
+    root = _ref(b"Outlines", pdf[start:pdf.find(b"endobj", catalog)]) if catalog >= 0 and start >= 0 else None
     number = _ref(b"First", body(root)[1]) if root is not None else None
     out, k = bytearray(pdf), 0
     while number is not None and k < len(opened):
