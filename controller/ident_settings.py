@@ -142,6 +142,13 @@ class IdentificationSettings:
         "" (the default): "trim" with the filter error, "zero_lift" with the least squares, the baseline kept as it
         was measured (with "trim" its noise-free JSBSim half elevator goes 5 -> 4 claims, alpha RMS 0.497 -> 0.543
         deg; over its 42 half-elevator runs claims 90 -> 91).
+    surface_powers_together: a surface's control powers (ident_ekf.SURFACE_POWERS) are held or offered together:
+        one excited beyond min_excited releases its siblings (a failure scales every moment the surface makes,
+        aircraft.damage). Why: total rudder loss, moderate truth seed 2, C_n_dr was fed at -0.1 while C_l_dr
+        (excited 0.72) stayed at its intact 5.2 for 0.1 s mid-roll, and the run lost `bank_held_after_3s` (6.05 deg
+        against never's 4.69); docs/identification.md. None (the default): True with the filter error, whose prior
+        ties a surface's powers through one effectiveness factor (a held sibling's estimate carries what the fed
+        one learnt), False with the least squares (rows estimated apart: the baseline kept as measured).
     skip_check_fraction: the guard skips its closed-loop check (3.6 ms CPU: 12 LQ solves) when no
         derivative moved more than this fraction of its intact value from the last set that passed it.
     prior_box_sd, airframe_box_sd: the guard rejects a control derivative (model_guard.CONTROL_DERIVATIVES)
@@ -191,6 +198,7 @@ class IdentificationSettings:
     skip_check_fraction: float = 0.02
     guard_max_real_s_1_s: float = 0.003
     z_row_pivot: str = ""
+    surface_powers_together: bool | None = None
 
     def __post_init__(self):
         if self.estimator not in ESTIMATORS:
@@ -203,6 +211,10 @@ class IdentificationSettings:
             raise ValueError("noise_sd must be > 0")
         if self.z_row_pivot == "":
             object.__setattr__(self, "z_row_pivot", "trim" if self.estimator == "filter_error" else "zero_lift")
+        if self.surface_powers_together is None:
+            object.__setattr__(self, "surface_powers_together", self.estimator == "filter_error")
+        if not isinstance(self.surface_powers_together, bool):
+            raise ValueError(f"surface_powers_together must be True, False or None, got {self.surface_powers_together!r}")
         if self.z_row_pivot not in Z_ROW_PIVOTS:
             raise ValueError(f"z_row_pivot must be one of {', '.join(Z_ROW_PIVOTS)}, got {self.z_row_pivot!r}")
         if self.prior_box_sd <= 0 or self.airframe_box_sd <= 0:

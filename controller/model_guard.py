@@ -57,7 +57,7 @@ from aircraft.derivatives import DerivativeSet
 from controller import design_kernel, ident_check
 from controller.analysis import MARGINAL, first_move_gains
 from controller.design_model import N_XI
-from controller.ident_ekf import FilterErrorIdentifier
+from controller.ident_ekf import SURFACE_POWERS, FilterErrorIdentifier
 from controller.ident_settings import CHANNEL_DERIVATIVES, DERIVATIVES, IdentificationSettings
 from controller.identification import OnlineIdentifier
 from controller.lq import TRACKED_ROWS, HorizonLQ
@@ -69,6 +69,11 @@ SIGNED_AIRFRAME = ("c_l_p", "c_n_r", "c_m_q", "c_n_beta", "c_l_beta", "c_y_beta"
 SIGNED = SIGNED_CONTROLS + SIGNED_AIRFRAME
 #: the surfaces' moments and forces (a surface failure scales them): the plausibility box of prior_box_sd
 CONTROL_DERIVATIVES = tuple(n for n in DERIVATIVES if n.endswith(("_da", "_de", "_dr")))
+#: each control power's siblings, the other moments of its surface: a failure scales every moment the surface
+#: makes (aircraft.damage), so the law never flies one of them fed and another held at an older value (measured:
+#: total rudder loss, moderate truth seed 2, C_n_dr fed at -0.1 while C_l_dr, excited 0.72, stayed 5.2 for 0.1 s
+#: mid-roll; docs/identification.md)
+_POWERS_OF = {n: tuple(m for m in powers if m != n) for powers in SURFACE_POWERS.values() for n in powers}
 _TRACKED = np.array(TRACKED_ROWS)
 
 
@@ -187,7 +192,9 @@ class IdentifiedModel:
         """``base`` (default: the last accepted set) with ``channel``'s derivatives from the estimate,
         after the sign rule (None and the rejection if a signed derivative is confidently on the
         wrong side of zero). A derivative the data have not excited (``excited`` below
-        ``min_excited``; None: every one offered) keeps its value in ``base``: it is held, not offered."""
+        ``min_excited``; None: every one offered) keeps its value in ``base``: it is held, not offered; a surface's
+        control powers are held only together (one excited releases its siblings, ``_POWERS_OF``;
+        IdentificationSettings.surface_powers_together)."""
         start = base or self.accepted_set
         fed, decision = self._rules(values, sd, channel, start, excited)
         return (None if fed is None else self._with(start, fed)), decision
@@ -198,6 +205,8 @@ class IdentifiedModel:
         or (None, the rejection)."""
         names = CHANNEL_DERIVATIVES[channel]
         held = tuple(n for n in names if excited is not None and excited[n] < self.cfg.min_excited)
+        if held and self.cfg.surface_powers_together:  # a surface's powers together: one offered releases the others
+            held = tuple(n for n in held if not any(m in names and m not in held for m in _POWERS_OF.get(n, ())))
         fed = {name: (getattr(start, name) if name in held else values[name]) for name in names}
         projected = []
         for name in names:

@@ -198,9 +198,9 @@ def test_guard_offer_decides_as_its_candidate_and_closed_loop_check(derivatives,
         spread = (0.005, 0.2, 1.0, 3.0)[k % 4]
         base = ref.accepted_set
         values = {n: getattr(base, n) * (1.0 + spread * rng.normal()) for n in DERIVATIVES}
-        if k % 5 == 4:  # the surfaces' powers nearly gone: the law's gains x30, unstable around the last set
-            values.update({n: 0.03 * getattr(derivatives, n) for n in ("c_m_de", "c_z_de", "c_l_da", "c_n_da",
-                                                                         "c_l_dr", "c_n_dr", "c_y_dr")})
+        if k % 5 == 4:  # one power of each surface nearly gone, its sibling not (a mixed surface): the law's gains
+            # on it destabilize the last set (every power of a surface at 0.03 together passes the check)
+            values.update({n: 0.03 * getattr(derivatives, n) for n in ("c_m_de", "c_l_da", "c_n_dr")})
         sd = {n: 0.05 * abs(getattr(derivatives, n)) + 1e-3 for n in DERIVATIVES}
         excited = {n: float(rng.uniform(0.5, 1.0)) for n in DERIVATIVES}
         roll_stick = bool(k % 3)
@@ -225,3 +225,39 @@ def test_guard_offer_decides_as_its_candidate_and_closed_loop_check(derivatives,
         assert vars(fast.accepted_set) == vars(ref.accepted_set), k
         assert fast.projected.get(ch, ()) == ref.projected.get(ch, ()), k
     assert outcomes == {"rules", "near", "closed loop", "checked"}, outcomes
+
+
+def test_guard_holds_a_surfaces_powers_only_together(derivatives):
+    """A control power the data have not excited is held at its last accepted value unless another power of
+    the same surface is offered: then it is offered too (a failure scales every moment the surface makes), so
+    the law never flies the rudder's yaw fed near 0 and its roll at the intact value. An airframe derivative
+    below the gate stays held; a surface all of whose powers are below it stays held."""
+    from controller.ident_settings import DERIVATIVES
+    from controller.lq import HorizonLQ
+    from controller.model_guard import IdentifiedModel
+    from controller.settings import ControllerSettings
+    s = ControllerSettings(failure_knowledge="identified")
+    guard = IdentifiedModel(derivatives, HorizonLQ(s), s)
+    gate = guard.cfg.min_excited
+    values = {n: getattr(derivatives, n) for n in DERIVATIVES}
+    values.update(c_n_dr=0.03 * derivatives.c_n_dr, c_l_dr=0.1 * derivatives.c_l_dr, c_y_dr=0.5 * derivatives.c_y_dr,
+                  c_l_da=0.9 * derivatives.c_l_da, c_n_da=0.8 * derivatives.c_n_da, c_n_p=2.0 * derivatives.c_n_p)
+    sd = {n: 0.05 * abs(getattr(derivatives, n)) + 1e-3 for n in DERIVATIVES}
+    excited = {n: 0.9 for n in DERIVATIVES}
+    excited.update(c_l_dr=gate - 0.03, c_n_p=gate - 0.03)  # the rudder's roll power and an airframe term below
+    cand, decision = guard.candidate(values, sd, "lateral", excited=excited)
+    assert decision.accepted
+    assert cand.c_l_dr == values["c_l_dr"] and cand.c_n_dr == values["c_n_dr"]  # released with its sibling
+    assert cand.c_n_p == derivatives.c_n_p and decision.held == ("c_n_p",)  # the airframe term stays held
+    excited.update(c_l_da=gate - 0.1, c_n_da=gate - 0.2)  # every aileron power below the gate: held together
+    cand, decision = guard.candidate(values, sd, "lateral", excited=excited)
+    assert (cand.c_l_da, cand.c_n_da) == (derivatives.c_l_da, derivatives.c_n_da)
+    assert set(decision.held) == {"c_l_da", "c_n_da", "c_n_p"}
+    # the least squares (rows apart, no shared effectiveness) keeps the baseline: each power gated alone
+    from controller.ident_settings import IdentificationSettings
+    ls = IdentifiedModel(derivatives, HorizonLQ(s), s, IdentificationSettings(estimator="least_squares"))
+    assert guard.cfg.surface_powers_together and not ls.cfg.surface_powers_together
+    cand, decision = ls.candidate(values, sd, "lateral", excited=dict(excited, c_l_da=0.9, c_n_da=0.9))
+    assert cand.c_l_dr == derivatives.c_l_dr and cand.c_n_dr == values["c_n_dr"] and "c_l_dr" in decision.held
+    with pytest.raises(ValueError, match="surface_powers_together"):
+        IdentificationSettings(surface_powers_together="yes")
