@@ -25,7 +25,9 @@ from matplotlib.figure import Figure
 from matplotlib.layout_engine import PlaceHolderLayoutEngine
 
 from reports.plots_agg import AggCanvas, title_lines  # noqa: F401  (the report's canvas; re-exported)
+from reports import plots_lines
 from reports.plots_legend import FigureLegend
+from reports.plots_lines import _hline, _line, _vline
 from reports.plots_axes import _REUSED, _forget_reused, grid_on, new_axes, reused_axes  # noqa: F401  (re-exported)
 
 PLANT_COLOR = {"truth": "tab:blue", "jsbsim": "tab:red"}
@@ -177,8 +179,8 @@ def _draw_panel(ax, series: list[Series], panel: Panel, onsets: list[float], ref
     for s in series:
         if col not in s.df or s.df.empty:
             continue
-        ax.plot(s.df.t_s, s.df[col] * panel.scale, color=s.color, ls=s.ls, lw=1.1, marker=s.marker, ms=3.2,
-                mfc="none", markevery=(s.mark_offset, MARK_EVERY), label=_series_label(s, series, by_case))
+        _line(ax, s.df.t_s.values, s.df[col].values * panel.scale, color=s.color, ls=s.ls, lw=1.1, marker=s.marker,
+              ms=3.2, mfc="none", markevery=(s.mark_offset, MARK_EVERY), label=_series_label(s, series, by_case))
     for ccol, kind in panel.commands:
         drawn = []
         for s in series:
@@ -193,7 +195,7 @@ def _draw_panel(ax, series: list[Series], panel: Panel, onsets: list[float], ref
                 label = "relaxed ref (dotted, trace colour)" if len(series) > 1 else kind
             else:
                 label = kind if not drawn or len(series) == 1 else f"{kind} ({escape(s.name)})"
-            line, = ax.plot(s.df.t_s, y, label=label, **style)
+            line = _line(ax, s.df.t_s.values, y, label=label, **style)
             if "color" in COMMAND_STYLE[kind]:  # drawn alike for every series: one legend entry, the kind's
                 line.set_gid(f"{LEGEND_GROUP}command:{kind}")
             drawn.append(y)
@@ -201,7 +203,7 @@ def _draw_panel(ax, series: list[Series], panel: Panel, onsets: list[float], ref
         key = _ref_key(ref)
         style = dict(REF_STYLE, color=ref_colour[key], gid=LEGEND_GROUP + "ref:" + key)
         if ref.t is not None:
-            ax.axvline(ref.t, label=escape(ref.label), **style)
+            _vline(ax, ref.t, label=escape(ref.label), **style)
         elif ref.about:
             df = next((s.df for s in series if ref.about in s.df and len(s.df)), None)
             if df is None:
@@ -212,15 +214,19 @@ def _draw_panel(ax, series: list[Series], panel: Panel, onsets: list[float], ref
                 m &= t >= ref.t0 - 1e-9
             if ref.t1 is not None:
                 m &= t <= ref.t1 + 1e-9
-            ax.plot(t[m], (df[ref.about].values[m] + ref.y) * panel.scale, label=escape(ref.label), **style)
+            _line(ax, t[m], (df[ref.about].values[m] + ref.y) * panel.scale, label=escape(ref.label), **style)
         elif ref.t0 is None and ref.t1 is None:
-            ax.axhline(ref.y, label=escape(ref.label), **style)
+            _hline(ax, ref.y, label=escape(ref.label), **style)
         else:
             t_end = max((float(s.df.t_s.values[-1]) for s in series if len(s.df)), default=1.0)
             t0 = ref.t0 if ref.t0 is not None else 0.0
-            ax.hlines(ref.y, t0, ref.t1 if ref.t1 is not None else t_end, label=escape(ref.label), **style)
+            t1 = ref.t1 if ref.t1 is not None else t_end
+            if plots_lines.FAST_REFS:  # one Line2D in data coordinates (hlines: a LineCollection of one segment)
+                _line(ax, [t0, t1], [ref.y, ref.y], label=escape(ref.label), **style)
+            else:
+                ax.hlines(ref.y, t0, t1, label=escape(ref.label), **style)
     for t in onsets:
-        ax.axvline(t, label=f"failure onset ({t:.2f} s)", **FAILURE_STYLE)
+        _vline(ax, t, label=f"failure onset ({t:.2f} s)", **FAILURE_STYLE)
     ax.set_ylabel(panel.ylabel)
     grid_on(ax)
 

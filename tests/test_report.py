@@ -463,9 +463,10 @@ def test_a_target_judged_on_both_plants_has_one_legend_entry(truth_runs, tmp_pat
         assert sum(t.startswith(prefix) for t in legend) <= 1, (prefix, legend)
     assert len(legend) == 12, legend
     # both plants' lines are drawn, in one colour (the entry's)
-    lines = [c for ax in fig.axes for c in ax.collections if c.get_label() in {t["label"] for t in step1}]
-    assert {c.get_label() for c in lines} == {t["label"] for t in step1}
-    assert len({tuple(c.get_colors()[0]) for c in lines}) == 1
+    from matplotlib.colors import to_rgba
+    lines = [ln for ax in fig.axes for ln in ax.get_lines() if ln.get_label() in {t["label"] for t in step1}]
+    assert {ln.get_label() for ln in lines} == {t["label"] for t in step1}
+    assert len({to_rgba(ln.get_color(), ln.get_alpha()) for ln in lines}) == 1
     assert _drawn(fig, step1[0]["label"]) != _drawn(fig, step1[1]["label"])
 
 
