@@ -10,7 +10,9 @@ which the estimate itself, and the law's value, stay within 10 % of the intact v
 (median, and how many seeds within 1.5 s), and the rudder's travel over the last 1.5 s of the run (deg,
 max - min: does the law still drive a dead rudder). Then per seed: identified against never and against the lower
 of never and the oracle (switch), paper claims; then every identified run below never: the claims it loses, with
-never's and the oracle's values.
+never's and the oracle's values. Last, for the half elevator's noise-free runs, alpha_tracks_hq_model's RMS split by
+window into the LP's part (eps_alpha = alpha_ref - alpha_HQ, the relaxation of the pilot's command) and the LQ's
+(alpha - alpha_ref), with the steps the elevator is commanded at the rate bound (``alpha_parts``).
 """
 
 from __future__ import annotations
@@ -50,8 +52,11 @@ def run_row(d: Path) -> dict:
     m = json.loads((d / "metrics.json").read_text())
     paper = [c for c in m.get("claims", []) if c.get("figure") != "analysis"]
     modes = pd.read_csv(d / "modes.csv")
-    h = pd.read_csv(d / "history.csv", usecols=["t_s", "dr_deg"])
+    alpha = row["surface"] == "elevator" and row["noise"] == "clean"
+    h = pd.read_csv(d / "history.csv", usecols=["t_s", "dr_deg"] + (list(ALPHA_COLUMNS) if alpha else []))
     late = h[h.t_s >= h.t_s.iloc[-1] - 1.5]
+    if alpha:
+        row["alpha_parts"] = alpha_parts(h)
     row.update(status=info.get("status"), claims=sum(bool(c["passed"]) for c in paper), of=len(paper),
                passed={c["claim_id"]: bool(c["passed"]) for c in paper},
                values={c["claim_id"]: c["value"] for c in paper},
@@ -62,6 +67,47 @@ def run_row(d: Path) -> dict:
         row[n] = ((convergence_time_s(ident, n, row["t_fail"], column=n), convergence_time_s(ident, n, row["t_fail"]))
                   if ident is not None else (math.nan, math.nan))
     return row
+
+
+ALPHA_COLUMNS = ("alpha_stab_deg", "alpha_hq_deg", "alpha_ref_deg", "de_rate_rad_s")
+#: alpha_parts' windows (s, [start, end)); the last one runs to the end
+ALPHA_WINDOWS_S = ((0.0, 0.5), (1.0, 1.5), (1.5, 2.0), (2.0, 2.5), (2.5, 3.0), (3.0, math.inf))
+RATE_BOUND_RAD_S = 0.98  # a step "at the rate bound": commanded |elevator rate| above this (the LP's bound 1 rad/s)
+
+
+def alpha_parts(h: pd.DataFrame) -> dict:
+    """alpha_tracks_hq_model (RMS of alpha_stab - alpha_HQ over every row, deg) and per window of ALPHA_WINDOWS_S
+    the RMS of the error, of the LP's part (alpha_ref - alpha_HQ: eps_alpha, the pilot's command relaxed) and of the
+    LQ's (alpha_stab - alpha_ref), deg, and the steps whose commanded elevator rate is at the bound."""
+    t = h.t_s.to_numpy()
+    err = (h.alpha_stab_deg - h.alpha_hq_deg).to_numpy()
+    lp = (h.alpha_ref_deg - h.alpha_hq_deg).to_numpy()
+    lq = (h.alpha_stab_deg - h.alpha_ref_deg).to_numpy()
+    rms = lambda x: float(np.sqrt(np.mean(np.square(x)))) if len(x) else math.nan
+    out = {"rms_deg": rms(err), "windows": []}
+    for a, b in ALPHA_WINDOWS_S:
+        m = (t >= a - 1e-9) & (t < b - 1e-9)
+        out["windows"].append({"t0_s": a, "t1_s": b, "err_deg": rms(err[m]), "lp_deg": rms(lp[m]), "lq_deg": rms(lq[m]),
+                               "at_rate_bound": int(np.sum(np.abs(h.de_rate_rad_s.to_numpy()[m]) > RATE_BOUND_RAD_S)),
+                               "steps": int(np.sum(m))})
+    return out
+
+
+def alpha_table(rows: list[dict]) -> str:
+    """The half elevator's noise-free runs: alpha_parts per run (error / LP's part / LQ's part per window)."""
+    runs = [r for r in rows if "alpha_parts" in r]
+    if not runs:
+        return ""
+    heads = [f"{a:g}–{b:g} s" if math.isfinite(b) else f"{a:g} s–end" for a, b in ALPHA_WINDOWS_S]
+    out = ["", "| half elevator, noise-free | plant | α RMS (°) | " + " | ".join(heads)
+           + " | 2–2.5 s: steps at the rate bound |", "|" + "---|" * (4 + len(heads))]
+    for r in sorted(runs, key=lambda r: (r["plant"], r["mode"])):
+        ap = r["alpha_parts"]
+        cells = [f"{w['err_deg']:.3f} / {w['lp_deg']:.3f} / {w['lq_deg']:.3f}" for w in ap["windows"]]
+        pulse_end = next(w for w in ap["windows"] if w["t0_s"] == 2.0)
+        out.append(f"| {r['mode']} | {r['plant']} | {ap['rms_deg']:.3f} | " + " | ".join(cells)
+                   + f" | {pulse_end['at_rate_bound']} of {pulse_end['steps']} |")
+    return "\n".join(out)
 
 
 def failure_label(surface: str, fraction: float) -> str:
@@ -167,6 +213,7 @@ def main(argv=None) -> int:
     print(tables(rows))
     print(against_never(rows))
     print(worse_than_never(rows))
+    print(alpha_table(rows))
     return 0
 
 

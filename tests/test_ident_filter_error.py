@@ -240,6 +240,30 @@ def test_study_tables_compare_against_never_and_the_oracle_and_name_the_lost_cla
     assert "no_roll_coupling 0.055 (0.03; 0.04)" in lost[1] and "| 1 / 2 / 2 |" in lost[1]
 
 
+def test_study_alpha_parts_split_the_claims_error_into_the_lps_relaxation_and_the_lqs_tracking():
+    """reports.ident_study.alpha_parts: alpha_tracks_hq_model's RMS over every row, and per window the error, the LP's
+    part (alpha_ref - alpha_HQ) and the LQ's (alpha - alpha_ref), with the steps at the elevator's rate bound."""
+    import pandas as pd
+
+    from reports import ident_study as tables
+    t = np.round(np.arange(400) * 0.01, 2)
+    ref = np.where((t >= 2.0) & (t < 2.5), 1.0, 0.0)  # the LP holds alpha's reference 1 deg up over 2.0-2.5 s
+    alpha = ref + np.where((t >= 1.0) & (t < 1.5), 0.5, 0.0)  # and the LQ lags it 0.5 deg over 1.0-1.5 s
+    rate = np.where((t >= 2.0) & (t < 2.1), -1.0, 0.2)
+    h = pd.DataFrame({"t_s": t, "alpha_stab_deg": alpha, "alpha_hq_deg": 0.0 * t, "alpha_ref_deg": ref,
+                      "de_rate_rad_s": rate})
+    got = tables.alpha_parts(h)
+    assert got["rms_deg"] == pytest.approx(math.sqrt((50 * 0.25 + 50 * 1.0) / 400))
+    w = {x["t0_s"]: x for x in got["windows"]}
+    assert (w[1.0]["err_deg"], w[1.0]["lp_deg"], w[1.0]["lq_deg"]) == pytest.approx((0.5, 0.0, 0.5))
+    assert (w[2.0]["err_deg"], w[2.0]["lp_deg"], w[2.0]["lq_deg"]) == pytest.approx((1.0, 1.0, 0.0))
+    assert w[2.0]["at_rate_bound"] == 10 and w[2.0]["steps"] == 50 and w[3.0]["steps"] == 100
+    assert w[0.0]["err_deg"] == 0.0 and w[2.5]["lp_deg"] == 0.0
+    row = {"mode": "switch", "plant": "truth", "alpha_parts": got}
+    line = tables.alpha_table([row]).splitlines()[-1]
+    assert line.startswith("| switch | truth | 0.395 |") and "1.000 / 1.000 / 0.000" in line and "10 of 50" in line
+
+
 def test_study_flies_its_matrix_and_tabulates_it(tmp_path, capsys):
     """python -m harness.ident_study flies the asked cases (a folder that holds a finished run is kept), and
     python -m reports.ident_study tabulates them from the folders alone; bad lists exit 2 with one line."""
