@@ -155,6 +155,24 @@ def test_pdf_has_outline_captions_page_numbers_and_sane_length(paper_report):
     assert "Claims of this scenario's runs" in text
 
 
+def test_pdf_opens_on_what_did_not_pass_and_prints_every_non_pass_value(paper_report):
+    """Every verdict that did not pass, of every run in the report, is printed with its measured value, and the
+    full list is in the first pages."""
+    from reports.verdicts import fmt
+    _, pdf = paper_report
+    pages = [" ".join(p.extract_text().replace("\u200b", "").split()) for p in PdfReader(str(pdf)).pages]
+    assert "What did not pass, in full" in " ".join(pages[:3])
+    text = " ".join(pages)
+    seen = 0
+    for run in ("roll", "alpha", "beta"):
+        m = json.loads((pdf.parent.parent / run / "metrics.json").read_text())
+        for c in m["claims"] + m["criteria"]:
+            if c["verdict"] != "PASS":
+                seen += 1
+                assert c["claim_id"] in text and fmt(c["value"]) in text, (run, c["claim_id"], fmt(c["value"]))
+    assert seen >= 2  # the synthetic FAIL and NOT EVALUATED at least
+
+
 def _custom_run(truth_runs, root: Path, name: str, target=None) -> Path:
     """The paper's roll copied as a custom run, its general criteria judged again as written (with
     target_bank_deg when given), so its metrics.json carries the targets the figures draw."""
@@ -254,7 +272,8 @@ def test_user_text_reaching_matplotlib_is_escaped(truth_runs, tmp_path):
     html, pdf = build_report([src], tmp_path / "report", generated="TEST")
     text = html.read_text()
     assert "$x^$" in text and r"$\alpha_{$ run" in text
-    assert pdf is None or pdf.exists()
+    printed = " ".join(" ".join(p.extract_text() for p in PdfReader(str(pdf)).pages).replace("\u200b", "").split())
+    assert "$x^$" in printed and r"$\alpha_{$ run" in printed  # Typst reads text as text, never as markup
     assert plots.escape("$x^$") == r"\$x^\$"
 
 
