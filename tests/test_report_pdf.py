@@ -281,3 +281,22 @@ def test_the_html_is_the_bytes_it_was_before_the_pdf_moved_to_typst():
 
 
 HTML_SHA256 = "7f4a61db364850664f8d995fab9ce2e9a4e076c1f8bdbdd8a382c00e96bc16ed"  # main b0e9aba's render_html
+
+
+def test_a_heading_is_never_last_on_its_page_and_a_row_never_splits(tmp_path):
+    """Headings are kept with what follows and table rows stay whole: a section of paragraphs that fill a page
+    almost to its foot, then a heading; a table whose 30-line rows cannot all fit on one page."""
+    tall = [[f"row {r}", "\n".join(f"r{r} line {i}" for i in range(30))] for r in range(4)]
+    block = Table(["a"], [["\n".join(f"block line {i}" for i in range(12))]])  # one row 12 lines tall
+    subs = [Section(f"Part {k}", ["Filler text to push the next heading down the page. " * (6 + 7 * k), block])
+            for k in range(16)]  # the headings fall at every height of a page, one just above its foot
+    doc = Document("Breaks", sections=[Section("Headings", subs), Section("Rows", [Table(["row", "lines"], tall)])])
+    reader = PdfReader(str(_pdf(tmp_path, doc)))
+    pages = [_text(p) for p in reader.pages]
+    for _, title, page, _ in _outline(reader):
+        after = pages[page].split(title, 1)[1]
+        assert "Filler text" in after or "line 0" in after, (title, after[-120:])  # not alone at the page's end
+    for r in range(4):
+        holding = [k for k, text in enumerate(pages) if f"r{r} line " in text]
+        assert len(holding) == 1, (r, holding)  # each row's 30 lines on one page
+    assert len({k for r in range(4) for k, text in enumerate(pages) if f"r{r} line " in text}) >= 2
