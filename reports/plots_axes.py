@@ -50,6 +50,9 @@ class ReportFigure(Figure):
             self._draw_token = None
 
 
+KEEP_LAYOUTS = True  # a tick label's layout made for its box kept for its draw (False: laid out again, as matplotlib)
+
+
 class _TicksOncePerDraw:
     """An Axis whose ``_update_ticks`` and ``_get_ticklabel_bboxes`` are computed once per figure draw (keyed
     by the draw's token, the view limits and the axes' bounding box on the canvas)."""
@@ -76,10 +79,14 @@ class _TicksOncePerDraw:
         memo = self.__dict__.get("_bboxes_memo")
         if key is not None and memo is not None and memo[0] == key:
             return memo[1]
-        boxes = super()._get_ticklabel_bboxes(ticks, renderer)
+        if key is None or not KEEP_LAYOUTS:
+            boxes = super()._get_ticklabel_bboxes(ticks, renderer)
+        else:  # Text.get_window_extent's box, its layout kept for the draw (_draw_labels): laid out once a draw
+            boxes = tuple([_label_box(getattr(t, name), renderer, key[0]) for t in ticks
+                           if getattr(t, name).get_visible() and getattr(t, name).get_in_layout()]
+                          for name in ("label1", "label2"))
         self._bboxes_memo = (key, boxes) if key is not None else None
         return boxes
-
 
     def draw(self, renderer):
         """matplotlib's Axis.draw with the ticks' parts drawn together (:func:`draw_ticks_together`)."""
@@ -98,6 +105,18 @@ class _TicksOncePerDraw:
         self.offsetText.draw(renderer)
         renderer.close_group("matplotlib.axis")
         self.stale = False
+
+
+def _label_box(label, renderer, token):
+    """``label.get_window_extent(renderer)`` (a visible label, at the figure's dpi), its layout kept on the label
+    for this draw (``token``) and this text."""
+    label._renderer = renderer
+    if label.get_text() == "":
+        return label.get_window_extent(renderer)
+    layout = label._get_layout(renderer)
+    label._report_layout = (token, id(renderer), label.get_text(), layout)
+    x, y = label.get_transform().transform(label.get_unitless_position())
+    return layout[0].translated(x, y)
 
 
 _NO_LINE = ("None", "none", " ", "")
@@ -152,7 +171,12 @@ def _draw_labels(labels: list, renderer) -> None:
     for label in labels:
         if not label.get_visible() or label.get_text() == "":
             continue
-        bbox, info, _ = label._get_layout(renderer)
+        kept = label.__dict__.get("_report_layout")
+        token = getattr(label.get_figure(root=True), "_draw_token", None)
+        if kept is not None and token is not None and kept[:3] == (token, id(renderer), label.get_text()):
+            bbox, info, _ = kept[3]  # laid out for this draw's boxes (_label_box): nothing changed since
+        else:
+            bbox, info, _ = label._get_layout(renderer)
         if len(info) != 1 or label._bbox_patch or label.get_path_effects() or label.get_usetex() or \
                 label.get_gid() or label.get_url() or label.get_rasterized():
             label.draw(renderer)

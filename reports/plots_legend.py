@@ -29,9 +29,30 @@ from matplotlib.transforms import Bbox, IdentityTransform
 from reports.plots_axes import _draw_labels
 
 
+_HANDLES: dict = {}  # this process's handle lines by style (_handle_key): a report draws the same few styles
+
+
+def _handle_key(orig) -> tuple | None:
+    """What an entry's handle looks like (None: not kept, a new handle each time)."""
+    if isinstance(orig, LineCollection):
+        return ("collection", tuple(orig.get_colors()[0]), repr(orig._us_linestyles[0]), float(orig.get_linewidths()[0]))
+    if not isinstance(orig, Line2D) or orig.get_path_effects() or orig.get_sketch_params() is not None:
+        return None
+    return ("line", repr(orig._color), orig._alpha, orig._linestyle, orig._linewidth, repr(orig._gapcolor),
+            orig._markersize, repr(orig._markerfacecolor), repr(orig._markerfacecoloralt), repr(orig._markeredgecolor),
+            orig._markeredgewidth, repr(orig._unscaled_dash_pattern), repr(orig._dash_pattern), orig._dashcapstyle,
+            orig._dashjoinstyle, orig._solidcapstyle, orig._solidjoinstyle, repr(orig.get_marker()),
+            orig.get_fillstyle(), orig._antialiased, orig.get_visible())
+
+
 def _handle(orig, fig) -> Line2D:
     """The entry's handle: a line styled as the plotted artist (matplotlib's legend handlers' copy: a Line2D's
-    properties, a LineCollection's first colour, width and dash), unclipped, its marker (if any) at its middle."""
+    properties, a LineCollection's first colour, width and dash), unclipped, its marker (if any) at its middle;
+    kept for this process by its style (drawn with no figure: it needs none), made once."""
+    key = _handle_key(orig)
+    line = _HANDLES.get(key) if key is not None else None
+    if line is not None:
+        return line
     line = Line2D([], [])
     if isinstance(orig, LineCollection):
         line.set_color(orig.get_colors()[0])
@@ -41,12 +62,15 @@ def _handle(orig, fig) -> Line2D:
         line.update_from(orig)
     else:
         raise TypeError(f"FigureLegend: no handle for a {type(orig).__name__}")
-    line.set_figure(fig)
+    if key is None:
+        line.set_figure(fig)
     line.set_transform(IdentityTransform())
     line.set_clip_box(None)
     line.set_clip_path(None)
     line.set_drawstyle("default")
     line.set_markevery([1])
+    if key is not None:
+        _HANDLES[key] = line
     return line
 
 
