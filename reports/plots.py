@@ -24,7 +24,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from matplotlib.layout_engine import PlaceHolderLayoutEngine
 
-from reports.plots_agg import AggCanvas, title_lines  # noqa: F401  (the report's canvas; re-exported)
+from reports.plots_agg import PNG_COMPRESS_LEVEL, AggCanvas, encode_png, title_lines  # noqa: F401  (re-exported)
 from reports import plots_lines
 from reports.plots_legend import FigureLegend
 from reports.plots_lines import _hline, _line, _vline
@@ -45,9 +45,6 @@ COMPACT_FONTS = {"font.size": 6.5, "axes.labelsize": 6.5, "axes.titlesize": 7.5,
                  "xtick.labelsize": 6, "ytick.labelsize": 6, "lines.linewidth": 1.0}
 LEFT_IN, RIGHT_IN, BOTTOM_IN, TITLE_IN, LEGEND_ROW_IN, PANEL_IN, GAP_IN = 0.55, 0.08, 0.32, 0.2, 0.105, 0.8, 0.07
 
-# zlib level of the PNGs: 3 is lossless like every level, and on the report's 143 scenario figures 7.6 ms a
-# figure and 6.79 MB against the default 6's 11.9 ms and 6.95 MB (9: 62 ms, 6.74 MB; docs/performance.md)
-PNG_COMPRESS_LEVEL = 3
 
 COMMAND_STYLE = {"pilot": {"color": "k", "ls": "-", "lw": 0.9, "drawstyle": "steps-post"},
                  "prefiltered": {"color": "0.45", "ls": (0, (5, 2)), "lw": 1.1},
@@ -333,11 +330,8 @@ def drop_spent_layout(fig: Figure) -> None:
 
 
 def png_b64(fig: Figure, dpi: int = 100) -> str:
-    """The figure as a base64 PNG, RGB. The figures are opaque (white face), so dropping the alpha
-    channel loses nothing, and WeasyPrint then embeds the image as it is instead of splitting out an
-    alpha mask and compressing both again (~40 % of the PDF's image time). A figure with any
-    transparent pixel keeps its alpha channel."""
-    from PIL import Image
+    """The figure as a base64 PNG (reports.plots_agg.encode_png): RGB, or RGBA if any pixel is transparent.
+    Opaque figures drop the alpha channel: nothing is lost, and a PDF embeds the image as it is."""
     # the figure's own Agg canvas when it has one: its renderer (and the text and mathtext layouts it
     # cached during tight_layout) is reused instead of laid out again on a fresh canvas
     canvas = fig.canvas if isinstance(fig.canvas, FigureCanvasAgg) else AggCanvas(fig)
@@ -345,9 +339,5 @@ def png_b64(fig: Figure, dpi: int = 100) -> str:
     raw = io.BytesIO()
     fig.savefig(raw, format="rgba", dpi=dpi)
     width, height = int(canvas.renderer.width), int(canvas.renderer.height)
-    image = Image.frombuffer("RGBA", (width, height), raw.getbuffer(), "raw", "RGBA", 0, 1)
-    if image.getextrema()[3][0] == 255:
-        image = image.convert("RGB")
-    buf = io.BytesIO()
-    image.save(buf, format="png", dpi=(dpi, dpi), compress_level=PNG_COMPRESS_LEVEL)
-    return base64.b64encode(buf.getvalue()).decode("ascii")
+    rgba = np.frombuffer(raw.getbuffer(), np.uint8).reshape(height, width, 4)
+    return base64.b64encode(encode_png(rgba, dpi)).decode("ascii")

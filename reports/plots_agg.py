@@ -30,6 +30,8 @@ from __future__ import annotations
 import functools
 import math
 import os
+import struct
+import zlib
 
 import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg, RendererAgg, get_hinting_flag
@@ -246,3 +248,31 @@ def title_lines(title: str, width_in: float, fontsize_pt: float) -> list[str]:
         else:
             line = trial
     return lines + [line]
+
+
+PNG_COMPRESS_LEVEL = 3  # zlib's level (lossless at every level): level 6 was ~1.5x the time for ~2 % fewer bytes
+
+
+def _png_chunk(kind: bytes, data: bytes) -> bytes:
+    return struct.pack(">I", len(data)) + kind + data + struct.pack(">I", zlib.crc32(kind + data) & 0xFFFFFFFF)
+
+
+def encode_png(rgba: np.ndarray, dpi: float) -> bytes:
+    """An 8-bit PNG of an (height, width, 4) RGBA array: RGB when every pixel is opaque (the figures' white face:
+    dropping the alpha channel loses nothing), else RGBA; ``dpi`` in its pHYs chunk as Pillow writes it; every
+    scanline unfiltered (PNG filter 0) and zlib at PNG_COMPRESS_LEVEL. Pillow chose a filter for each scanline
+    by trying all five: on the report's figures (mostly one flat colour, a few thousand distinct ones) that took
+    ~3/4 of its encoding time for larger files (52.7 against 49.5 kB a figure): the same pixels, ~1/4 the CPU."""
+    if rgba.ndim != 3 or rgba.shape[2] != 4 or rgba.dtype != np.uint8:
+        raise ValueError(f"encode_png: an (h, w, 4) uint8 array expected, not {rgba.dtype} {rgba.shape}")
+    height, width = rgba.shape[:2]
+    opaque = bool((rgba[:, :, 3] == 255).all())
+    pixels = rgba[:, :, :3] if opaque else rgba
+    rows = np.zeros((height, 1 + width * pixels.shape[2]), np.uint8)  # each scanline: its filter byte (0), its pixels
+    rows[:, 1:] = pixels.reshape(height, -1)
+    ppm = int(dpi / 0.0254 + 0.5)  # pixels per metre
+    return (b"\x89PNG\r\n\x1a\n"
+            + _png_chunk(b"IHDR", struct.pack(">IIBBBBB", width, height, 8, 2 if opaque else 6, 0, 0, 0))
+            + _png_chunk(b"pHYs", struct.pack(">IIB", ppm, ppm, 1))
+            + _png_chunk(b"IDAT", zlib.compress(rows.tobytes(), PNG_COMPRESS_LEVEL))
+            + _png_chunk(b"IEND", b""))
