@@ -54,16 +54,20 @@ def convergence_time_s(ident: pd.DataFrame, name: str, t_fail_s: float,
                        tolerance_fraction: float = TOLERANCE_FRACTION, column: str | None = None) -> float:
     """Seconds after t_fail_s from which |value - true| <= tolerance x |intact| to the end (NaN: never);
     value: ``column`` of identification.csv (default ``<name>_used``, the law's; ``<name>``: the estimate)."""
-    intact = abs(float(ident[f"{name}_true"].iloc[0]))
-    after = ident[ident.t_s >= t_fail_s - 1e-9]
-    if after.empty:
+    # on the three columns' arrays: selecting the rows of the whole table (~150 columns) copied all of them, ~4 ms a
+    # call, 80 calls a validate report (the same numbers: the same float64 subtraction and comparison)
+    true = ident[f"{name}_true"].to_numpy(dtype=float)
+    intact = abs(float(true[0]))
+    t = ident.t_s.to_numpy(dtype=float)
+    after = t >= t_fail_s - 1e-9
+    if not after.any():
         return float("nan")
-    ok = (after[column or f"{name}_used"] - after[f"{name}_true"]).abs().values <= tolerance_fraction * intact
+    ok = np.abs(ident[column or f"{name}_used"].to_numpy(dtype=float)[after] - true[after]) <= tolerance_fraction * intact
     if not ok[-1]:
         return float("nan")
     bad = np.flatnonzero(~ok)
     first_ok = 0 if bad.size == 0 else bad[-1] + 1
-    return float(after.t_s.values[first_ok] - t_fail_s)
+    return float(t[after][first_ok] - t_fail_s)
 
 
 def _failure(info: dict) -> tuple[str, float] | None:

@@ -252,6 +252,41 @@ def test_report_section_times_the_convergence(tmp_path_factory):
     assert any(type(b).__name__ == "Figure" for b in sec.blocks)
 
 
+def test_convergence_time_is_the_definition_on_edge_cases():
+    """convergence_time_s (on the columns' arrays) against its definition written on the table's rows: settles,
+    never settles (NaN: outside at the end, a NaN value), settled from the onset, no row after the onset; both
+    the law's value and the estimate. (A guard of the definition through the arrays rewrite: it held before too.)"""
+    from reports.identification import convergence_time_s
+
+    def by_rows(ident, name, t_fail, column=None):
+        intact = abs(float(ident[f"{name}_true"].iloc[0]))
+        after = ident[ident.t_s >= t_fail - 1e-9]
+        if after.empty:
+            return float("nan")
+        ok = (after[column or f"{name}_used"] - after[f"{name}_true"]).abs().values <= 0.1 * intact
+        if not ok[-1]:
+            return float("nan")
+        bad = np.flatnonzero(~ok)
+        return float(after.t_s.values[0 if bad.size == 0 else bad[-1] + 1] - t_fail)
+
+    t = np.round(np.arange(0.0, 3.0, 0.01), 2)
+    true = np.where(t < 1.0, -2.0, -0.5)
+    cases = {"settles": -0.5 + 0.8 * np.exp(-(t - 1.0).clip(0) / 0.3) * (t >= 1.0) + (t < 1.0) * -1.5,
+             "outside at the end": np.where(t < 2.9, -0.5, -0.1), "from the onset": true.copy(),
+             "a NaN at the end": np.where(t < 2.99, -0.5, np.nan)}
+    rng = np.random.default_rng(3)
+    table = pd.DataFrame({"t_s": t, "c_n_dr_true": true, **{f"extra_{i}": rng.normal(size=t.size) for i in range(20)}})
+    for label, used in cases.items():
+        ident = table.assign(c_n_dr_used=used, c_n_dr=used[::-1].copy())
+        for t_fail in (1.0, 0.37, 5.0):
+            for column in (None, "c_n_dr"):
+                got = convergence_time_s(ident, "c_n_dr", t_fail, column=column)
+                want = by_rows(ident, "c_n_dr", t_fail, column)
+                assert (math.isnan(got) and math.isnan(want)) or got == want, (label, t_fail, column, got, want)
+    assert not math.isnan(convergence_time_s(table.assign(c_n_dr_used=cases["settles"]), "c_n_dr", 1.0))
+    assert math.isnan(convergence_time_s(table.assign(c_n_dr_used=cases["outside at the end"]), "c_n_dr", 1.0))
+
+
 def test_the_section_reads_each_identification_table_once_and_is_the_same(tmp_path_factory, monkeypatch):
     import pandas as pd
     from reports import identification
