@@ -1,6 +1,10 @@
 """Judging a run record once: the paper's claims (harness.metrics), the general criteria
 (harness.criteria) and the run's summary, from the record's tables and its run.json dict.
 
+How a verdict counts (PASS, FAIL, finding, info, expected by the limiter ablation, NOT EVALUATED) is
+one rule, harness.verdict_kinds.kind: :func:`counted` here for validate's terminal, reports.verdicts for
+the report, on the same metrics.json verdicts (tests/test_verdict_kinds.py: the same counts).
+
 One code path for a live run (harness.run: the record the loop filled, judged before anything but
 its tables is written) and a run folder read back (harness.reader.read_record): the same
 DataFrames (harness.record.LiveTable.frame is what pandas reads from the written CSV), the same
@@ -13,7 +17,8 @@ from pathlib import Path
 
 import pandas as pd
 
-from harness import criteria, law_needs, metrics
+from harness import criteria, law_needs, metrics, verdict_kinds
+from harness.metrics import ClaimResult
 from harness.record import RunRecord
 
 
@@ -59,3 +64,18 @@ def judge_folder(folder: str | Path) -> RunRecord:
     """The record of a run folder, judged again from its tables (metrics.json is not read)."""
     from harness.reader import read_record
     return judge(read_record(folder, verdicts=False))
+
+
+def ablation_claim(history: pd.DataFrame) -> ClaimResult:
+    """The limiter ablation's own claim (paper Fig. 6: the same roll without the limiter exceeds 1 rad/s
+    somewhere) on its history; it gates, as nothing else of the ablation does."""
+    return metrics.LIMITER_MATTERS.judge(history)
+
+
+def counted(verdicts, *, ablation: bool = False, values: dict | None = None) -> list[tuple[ClaimResult, str]]:
+    """Each verdict (ClaimResults: a run's claims, criteria and, for the ablation, its own claim) with its
+    kind (harness.verdict_kinds.kind). ablation, values: verdict_kinds.is_ablation and criteria_values of
+    the run's run.json dict."""
+    return [(c, verdict_kinds.kind(c.verdict or ("PASS" if c.passed else "FAIL"), c.gating, c.claim_id, c.figure,
+                                   is_claim=c.group == "paper", ablation=ablation, values=values))
+            for c in verdicts]

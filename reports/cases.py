@@ -7,9 +7,9 @@ from __future__ import annotations
 
 import hashlib
 
+from harness.verdict_kinds import ABLATION_SUFFIX, is_ablation  # noqa: F401 (reports.build exports the suffix)
 from reports.runs import settings_of
 
-ABLATION_SUFFIX = "-no-limiter"
 GROUP_ORDER = ("paper", "beyond the paper", "custom")
 PLANT_ORDER = ("truth", "jsbsim")
 
@@ -56,7 +56,7 @@ def assign_cases(runs: list[dict]) -> list[dict]:
             cases.append(case)
         case["runs"][r["plant"]] = r
         r["case_index"] = [c["label"] for c in cases if c["scenario"] == r["scenario"]].index(case["label"])
-        r["ablation"] = r["scenario"].endswith(ABLATION_SUFFIX) and sc_limiter_off(r["info"])
+        r["ablation"] = is_ablation(r["info"])  # the rule validate counts by (harness.verdict_kinds)
     return cases
 
 

@@ -62,8 +62,8 @@ def comparison_section(scen_cases: list[dict], plants: list[str]) -> Section:
                 row.append(Cell("—"))
                 passed = False
             else:
-                kind, text, css = verdicts.shown(verdicts.effective(r, key, found),
-                                                 verdicts.gates(verdicts.effective(r, key, found)))
+                kind = verdicts.kind_of(r, key, found)
+                text, css = verdicts.TEXT[kind], verdicts.CSS[kind]
                 row.append(Cell(f"{_fmt(found.get('value'))} {text}", css))
                 passed &= kind == "PASS"
         row.append(f"{c.get('op', '')} {_fmt(c.get('threshold'))} {c.get('unit', '')}")

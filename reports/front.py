@@ -2,12 +2,13 @@
 
 The overall line: FAIL when any verdict that gates fails (a paper claim of a paper scenario, a gating
 general criterion, the ablation's limiter_matters) or a run did not complete; else PASS, with the
-findings (FAILs that do not gate), info (machine-dependent) and NOT EVALUATED counted apart. Its detail
+findings (FAILs that do not gate), the FAILs expected by the limiter ablation, info (machine-dependent) and
+NOT EVALUATED counted apart, by the rule validate's terminal counts by (harness.verdict_kinds). Its detail
 lines are the groups' counts (reports.verdicts.banner_line headlines).
 
 The matrix: one row per case (run label), one column per criterion group (the paper's claims, then the
 general criteria's categories gathered into groups), both plants in each cell: the group's worst mark
-(✓ PASS, ✗ FAIL, ▲ finding, ○ NOT EVALUATED, i info), how many of its verdicts pass, and every verdict
+(✓ PASS, ✗ FAIL, ▲ finding, ◇ expected by the ablation, ○ NOT EVALUATED, i info), how many of its verdicts pass, and every verdict
 that did not pass with its measured value on each plant ("disk_gain_margin 1.92 | 1.85 dB").
 
 Below it, every verdict that did not pass, grouped by verdict: its kind, what it needs, and each run
@@ -73,7 +74,8 @@ def matrix(cases: list[dict], plants: list[str]) -> Table:
     return Table(["run"] + shown, [[row[i] for i in keep] for row in rows],
                  f"Every run's verdicts by group ({plant_note} in each cell): the worst mark, how many pass, each "
                  "verdict that did not pass with its measured value.",
-                 "✓ PASS · ✗ FAIL (gates) · ▲ finding (a FAIL that does not gate) · ○ NOT EVALUATED · "
+                 "✓ PASS · ✗ FAIL (gates) · ▲ finding (a FAIL that does not gate) · ◇ expected by the limiter "
+                 "ablation (a FAIL of what the removed limiter guards) · ○ NOT EVALUATED · "
                  "i info (machine-dependent, not gating). Each case's verdicts in full: its page in Scenarios.",
                  css="matrix", widths=[round(100 * WIDTH[h] / total, 1) for h in ["run"] + shown])
 
@@ -110,7 +112,8 @@ def _cell(items: list, plants: list[str]) -> Cell:
 def overall_line(cases: list[dict], plants: list[str], group_lines: list[BannerLine]) -> BannerLine:
     """One line: PASS or FAIL over every gating verdict and every run's completion, with the groups'
     headlines as its details."""
-    counts = {k: 0 for k in ("FAIL", verdicts.FINDING, verdicts.INFO_WORD, verdicts.NOT_EVALUATED, "PASS")}
+    counts = {k: 0 for k in ("FAIL", verdicts.FINDING, verdicts.EXPECTED, verdicts.INFO_WORD, verdicts.NOT_EVALUATED,
+                             "PASS")}
     gated = []
     for case in cases:
         for g, p, kind, c in _judged(case, plants):
@@ -120,8 +123,9 @@ def overall_line(cases: list[dict], plants: list[str], group_lines: list[BannerL
                              f"(needs {verdicts.needs_text(c)})")
     runs = [r for c in cases for r in c["runs"].values()]
     incomplete = [r for r in runs if r["info"].get("status") != "completed"]
-    not_gating = (f"not gating: {counts[verdicts.FINDING]} findings, {counts[verdicts.INFO_WORD]} info, "
-                  f"{counts[verdicts.NOT_EVALUATED]} not evaluated")
+    not_gating = (f"not gating: {counts[verdicts.FINDING]} findings, "
+                  + (f"{counts[verdicts.EXPECTED]} expected by the ablation, " if counts[verdicts.EXPECTED] else "")
+                  + f"{counts[verdicts.INFO_WORD]} info, {counts[verdicts.NOT_EVALUATED]} not evaluated")
     where = {1: f"on {plants[0]}", 2: "on both plants"}.get(len(plants), f"on all {len(plants)} plants")
     if gated or incomplete:
         what = ([f"{len(gated)} gating FAIL{'s' * (len(gated) != 1)}"] if gated else []) + \

@@ -12,13 +12,14 @@ from __future__ import annotations
 
 from reports import verdicts
 from reports.document import FAIL, INFO, PASS, WARN, Figure, Mark
-from reports.verdicts import FINDING, INFO_WORD, NOT_EVALUATED
+from reports.verdicts import EXPECTED, FINDING, INFO_WORD, NOT_EVALUATED
 
-SEVERITY = {"FAIL": 4, FINDING: 3, NOT_EVALUATED: 2, INFO_WORD: 1, "PASS": 0}
-SYMBOL = {"FAIL": "✗", NOT_EVALUATED: "○", FINDING: "▲", INFO_WORD: "i", "PASS": "✓"}
-CSS = {"FAIL": FAIL, NOT_EVALUATED: "ne", FINDING: WARN, INFO_WORD: INFO, "PASS": PASS}
+# expected: a FAIL of the limiter ablation that is the effect of what it removed (harness.verdict_kinds)
+SEVERITY = {"FAIL": 4, FINDING: 3, NOT_EVALUATED: 2, EXPECTED: 1.5, INFO_WORD: 1, "PASS": 0}
+SYMBOL = {"FAIL": "✗", NOT_EVALUATED: "○", FINDING: "▲", EXPECTED: "◇", INFO_WORD: "i", "PASS": "✓"}
+CSS = {"FAIL": FAIL, NOT_EVALUATED: "ne", FINDING: WARN, EXPECTED: INFO, INFO_WORD: INFO, "PASS": PASS}
 WORD = {"FAIL": "FAIL", NOT_EVALUATED: "NOT EVALUATED", FINDING: "finding (FAIL, not gating)",
-        INFO_WORD: "info (machine-dependent)", "PASS": "PASS"}
+        EXPECTED: "expected by the ablation (FAIL, not gating)", INFO_WORD: "info (machine-dependent)", "PASS": "PASS"}
 
 
 def judged_on(fig: Figure, c: dict, key: str, paper_run: bool) -> bool:

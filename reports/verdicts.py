@@ -9,18 +9,23 @@ A case is one configuration (run label) of a scenario flown on one or more plant
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
-import numpy as np
-
+from harness import verdict_kinds as vk
+from harness.metrics import LIMITER_MATTERS
 from reports.document import FAIL, INFO, PASS, WARN, BannerLine, Cell, Section, Table
 
-NOT_EVALUATED = "NOT EVALUATED"
-# harness.criteria.MACHINE_DEPENDENT (reports imports nothing of ours; tests/test_report.py keeps them equal)
-MACHINE_DEPENDENT = ("real_time_margin",)
-FINDING, INFO_WORD = "finding", "info"  # a FAIL that does not gate; a machine-dependent one
+NOT_EVALUATED = vk.NOT_EVALUATED
+MACHINE_DEPENDENT = vk.MACHINE_DEPENDENT
+FINDING, INFO_WORD, EXPECTED = vk.FINDING, vk.INFO, vk.EXPECTED  # FAILs that do not gate (harness.verdict_kinds)
 GATES = {"paper claims": "gates with --strict", "general criteria": "gates with --strict",
          "beyond the paper": "findings, not gates", "custom runs' claims": "gates with --strict"}
+# each kind as the tables show it: its words and its colour
+TEXT = {"PASS": "PASS", "FAIL": "FAIL", FINDING: "finding (FAIL, not gating)",
+        INFO_WORD: "info (machine-dependent, not gating)", EXPECTED: "expected by the ablation (FAIL, not gating)",
+        NOT_EVALUATED: NOT_EVALUATED}
+CSS = {"PASS": PASS, "FAIL": FAIL, FINDING: WARN, INFO_WORD: INFO, EXPECTED: INFO, NOT_EVALUATED: WARN}
 
 
 def fmt(v, spec=".4g") -> str:
@@ -45,50 +50,40 @@ def css_of(verdict: str) -> str:
 
 
 def shown(c: dict, gating: bool) -> tuple[str, str, str]:
-    """(kind, text, css) of a verdict as the report shows it: a FAIL that gates is a red FAIL; one that
-    does not is a "finding" (amber), or "info" (plain) when machine-dependent; PASS and NOT EVALUATED
-    as they are."""
-    v = verdict_of(c)
-    if v != "FAIL" or gating:
-        return v, v, css_of(v)
-    if c.get("claim_id") in MACHINE_DEPENDENT:
-        return INFO_WORD, "info (machine-dependent, not gating)", INFO
-    return FINDING, "finding (FAIL, not gating)", WARN
+    """(kind, text, css) of a verdict of a run that is not the limiter ablation (kind_of: any run): a FAIL
+    that gates is a red FAIL; one that does not is a "finding" (amber), or "info" (plain) when
+    machine-dependent; PASS and NOT EVALUATED as they are."""
+    kind = vk.kind(verdict_of(c), gating, c.get("claim_id", ""), c.get("figure", ""), is_claim=False)
+    return kind, TEXT[kind], CSS[kind]
 
 
-def limiter_matters(run: dict) -> dict | None:
-    """Paper Fig. 6: the same roll without the limiter exceeds the 1 rad/s rate bound somewhere."""
-    if run["df"].empty:
-        return None
-    peak = float(np.max(np.abs(run["df"][["de_rate_rad_s", "da_rate_rad_s", "dr_rate_rad_s"]].values)))
-    ok = peak >= 1.0
-    return {"claim_id": "limiter_matters", "figure": "Fig. 6", "value": peak, "unit": "rad/s", "op": ">=",
-            "threshold": 1.0, "passed": ok, "verdict": "PASS" if ok else "FAIL",
-            "description": "the same roll without the limiter exceeds 1 rad/s somewhere"}
+def limiter_matters(run: dict) -> dict:
+    """The ablation's own claim (paper Fig. 6: the same roll without the limiter exceeds 1 rad/s somewhere),
+    judged on its history as validate judges it (harness.metrics.LIMITER_MATTERS)."""
+    return dataclasses.asdict(LIMITER_MATTERS.judge(run["df"]))
 
 
 def judged(run: dict, key: str) -> list[dict]:
-    """The run's verdicts of one kind: "claims" (with the ablation's limiter claim) or "criteria"."""
+    """The run's verdicts of one kind: "claims" (the ablation's own claim first) or "criteria"."""
     items = list(run["metrics"].get(key, []) or [])
     if key == "claims" and run.get("ablation"):
-        lm = limiter_matters(run)
-        items = [lm] if lm else []  # the ablation is judged by that claim alone
+        items = [limiter_matters(run)] + items
     return items
 
 
 def effective(run: dict, key: str, c: dict) -> dict:
-    """A verdict as it counts in this report: the ablation's general criteria do not gate (it gates on
-    limiter_matters alone, as vvroll validate)."""
-    if key == "criteria" and run.get("ablation") and gates(c):
-        return dict(c, gating=False, note=(c.get("note", "") + "; " if c.get("note") else "")
-                    + "the ablation gates only on limiter_matters")
+    """A verdict as it counts in this report: the ablation gates on its own claim alone (as vvroll validate)."""
+    if run.get("ablation") and gates(c) != (c.get("claim_id") == vk.ABLATION_CLAIM):
+        return dict(c, gating=not gates(c))
     return c
 
 
 def kind_of(run: dict, key: str, c: dict) -> str:
-    """PASS, FAIL (gating), finding, info or NOT EVALUATED: what the report shows for one verdict."""
-    c = effective(run, key, c)
-    return shown(c, gates(c))[0]
+    """PASS, FAIL (gating), finding, info, expected (by the limiter ablation) or NOT EVALUATED: the kind of
+    one verdict of a run (harness.verdict_kinds.kind, the rule validate's terminal counts by)."""
+    ablation = bool(run.get("ablation"))
+    return vk.kind(verdict_of(c), gates(c), c.get("claim_id", ""), c.get("figure", ""), is_claim=key == "claims",
+                   ablation=ablation, values=vk.criteria_values(run["info"]) if ablation else None)
 
 
 def value_text(c: dict) -> str:
@@ -121,8 +116,9 @@ def rows_for(cases: list[dict], plants: list[str], key: str) -> list[dict]:
                     continue
                 v = verdict_of(found)
                 status = r["info"].get("status")
+                kind = kind_of(r, key, found)
+                text, css = TEXT[kind], CSS[kind]
                 found = effective(r, key, found)
-                kind, text, css = shown(found, gates(found))
                 cells[p] = {"value": found.get("value"), "verdict": v, "kind": kind, "css": css,
                             "gating": gates(found), "note": found.get("note", ""),
                             "text": text + ("" if status == "completed" else f" ({status})")}
@@ -214,7 +210,8 @@ def banner_line(group: str, rows: list[dict], plants: list[str]) -> BannerLine:
         for p, cell in row["cells"].items():
             if cell is None:
                 continue
-            n = counts.setdefault(p, {"PASS": 0, "FAIL": 0, FINDING: 0, INFO_WORD: 0, NOT_EVALUATED: 0, "total": 0})
+            n = counts.setdefault(p, {"PASS": 0, "FAIL": 0, FINDING: 0, EXPECTED: 0, INFO_WORD: 0, NOT_EVALUATED: 0,
+                                      "total": 0})
             n["total"] += 1
             kind = cell.get("kind") or (cell["verdict"] if cell["verdict"] != "FAIL" or cell["gating"] else FINDING)
             n[kind if kind in n else NOT_EVALUATED] += 1
@@ -225,7 +222,7 @@ def banner_line(group: str, rows: list[dict], plants: list[str]) -> BannerLine:
                     gated.append(f"{where}: {c['claim_id']} {cell['text']} ({fmt(cell['value'])} "
                                  f"{c.get('unit', '')}, needs {c.get('op', '')} {fmt(c.get('threshold'))})"
                                  + (f": {cell['note']}" if cell.get("note") else ""))
-                else:  # not evaluated, a finding or info: one line per claim
+                else:  # not evaluated, a finding, expected or info: one line per claim
                     others.setdefault(f"{c['claim_id']} {cell['text']}", []).append(where)
     if not counts:
         return BannerLine(group, "none in these runs", WARN, GATES.get(group, ""))
@@ -244,9 +241,10 @@ def banner_line(group: str, rows: list[dict], plants: list[str]) -> BannerLine:
         headline = f"{npass}/{total} PASS {where}"
     else:
         headline = ", ".join(f"{p} {counts[p]['PASS']}/{counts[p]['total']} PASS" for p in shown_plants)
-    total_of = {k: sum(counts[p][k] for p in shown_plants) for k in ("FAIL", FINDING, INFO_WORD, NOT_EVALUATED)}
+    total_of = {k: sum(counts[p][k] for p in shown_plants) for k in ("FAIL", FINDING, EXPECTED, INFO_WORD, NOT_EVALUATED)}
     extra = [f"{total_of['FAIL']} FAIL"] * bool(total_of["FAIL"]) + \
         [f"{total_of[FINDING]} finding{'s' * (total_of[FINDING] != 1)}"] * bool(total_of[FINDING]) + \
+        [f"{total_of[EXPECTED]} expected by the ablation"] * bool(total_of[EXPECTED]) + \
         [f"{total_of[INFO_WORD]} info"] * bool(total_of[INFO_WORD]) + \
         [f"{total_of[NOT_EVALUATED]} not evaluated"] * bool(total_of[NOT_EVALUATED])
     if extra:

@@ -1,8 +1,9 @@
 """The house: one direction of dependency and no import circle, counting imports inside functions too.
 
 harness -> controller, aircraft; controller -> the pure-data parts of aircraft; aircraft -> nothing of ours;
-reports -> nothing of ours (it reads run folders). The `vvroll` command line (harness.cli) is the only
-place that reaches into reports, to build a report of the runs it flew.
+reports -> nothing of ours (it reads run folders) but harness's pure verdict rules (REPORTS_MAY_USE: how a
+verdict counts, the paper's claims), so the terminal and the report count by one rule. The `vvroll` command
+line (harness.cli) is the only place that reaches into reports, to build a report of the runs it flew.
 """
 
 from __future__ import annotations
@@ -14,6 +15,7 @@ ROOT = Path(__file__).resolve().parents[1]
 PACKAGES = ("aircraft", "controller", "harness", "reports")
 CONTROLLER_MAY_USE = {"aircraft.derivatives", "aircraft.reduced_model", "aircraft.condition", "aircraft.damage",
                       "aircraft.compiled", "aircraft.numba_cache"}
+REPORTS_MAY_USE = {"harness.verdict_kinds", "harness.metrics"}  # data rules: no physics, no numba
 
 
 def _modules() -> dict[str, Path]:
@@ -100,9 +102,16 @@ def test_dependency_direction():
             dtop = d.split(".")[0]
             if dtop == top:
                 continue
-            ok = {"aircraft": False, "reports": False,
+            ok = {"aircraft": False, "reports": d in REPORTS_MAY_USE,
                   "controller": d in CONTROLLER_MAY_USE,
                   "harness": dtop in ("controller", "aircraft") or (dtop == "reports" and m.startswith("harness.cli"))}
             if not ok[top]:
                 bad.append(f"{m} imports {d}")
     assert not bad, bad
+
+
+def test_what_reports_may_use_of_harness_imports_no_physics():
+    """harness.verdict_kinds imports nothing of ours; harness.metrics nothing but harness.targets."""
+    graph = _graph()
+    assert graph["harness.verdict_kinds"] == set()
+    assert graph["harness.metrics"] <= {"harness.targets"} and graph["harness.targets"] == set()

@@ -409,15 +409,18 @@ def test_an_extension_module_that_fails_to_import_is_reported_not_fatal(monkeypa
 
 
 def test_the_ablations_general_criteria_do_not_gate():
-    """As vvroll validate: the no-limiter roll gates only on limiter_matters (its rates must break)."""
+    """As vvroll validate: the no-limiter roll gates only on limiter_matters (its rates must break); its rate
+    FAIL is expected by the ablation (harness.verdict_kinds), shown as such, neither a finding nor dropped."""
     import pandas as pd
     from reports import verdicts
     run = {"metrics": {"criteria": [_criterion("aileron_rate_peak", 4.2, 1.4, False)]}, "ablation": True,
            "info": {"status": "completed"}, "df": pd.DataFrame()}
     rows = verdicts.rows_for([{"label": "roll-no-limiter", "runs": {"truth": run}}], ["truth"], "criteria")
     cell = rows[0]["cells"]["truth"]
-    assert cell["verdict"] == "FAIL" and not cell["gating"] and "limiter_matters" in cell["note"]
-    assert verdicts.banner_line("general criteria", rows, ["truth"]).css == "warn"
+    assert cell["verdict"] == "FAIL" and not cell["gating"] and cell["kind"] == "expected"
+    assert cell["text"] == "expected by the ablation (FAIL, not gating)"
+    line = verdicts.banner_line("general criteria", rows, ["truth"])
+    assert line.headline == "0/1 PASS on truth (1 expected by the ablation)" and line.css == "pass"
 
 
 def test_a_comparison_of_laws_has_one_legend_entry_per_run_and_plant_and_one_column_per_run(truth_runs, tmp_path):

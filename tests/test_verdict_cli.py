@@ -122,7 +122,8 @@ def test_validate_prints_one_line_per_run_then_the_summary(monkeypatch, tmp_path
     assert main(["validate", "--out", str(tmp_path / "a")]) == 0
     out = capsys.readouterr().out.splitlines()
     runs = [line for line in out if "completed" in line]
-    assert len(runs) == n and all(("PASS 2  findings 1" if "-no-limiter " in line else  # the ablation: findings
+    # the ablation gates on its own claim alone: its FAIL of what the paper's roll gates on is expected by it
+    assert len(runs) == n and all(("PASS 2  expected 1" if "-no-limiter " in line else
                                    "PASS 2  FAIL 1 [closed_loop_stable]") in line for line in runs), out[:3]
     scenarios = n // 2  # then the report's two lines; the summary: a blank line, a title, a header, a rule,
     assert len(out) == n + 2 + 4 + scenarios + 1, out  # one row per scenario; the overall line
@@ -130,7 +131,9 @@ def test_validate_prints_one_line_per_run_then_the_summary(monkeypatch, tmp_path
     assert row.split()[1:] == ["FAIL", "1", "FAIL", "1"], row
     assert main(["validate", "--out", str(tmp_path / "b"), "--verbose"]) == 0
     verbose = capsys.readouterr().out
-    assert verbose.count("PASS  Fig. 2    synthetic") == 2 * (n - 2) and "general criteria: 0/1 PASS (1 FAIL)" in verbose
+    assert verbose.count("PASS  Fig. 2    synthetic") == 2 * n and "general criteria: 0/1 PASS (1 FAIL)" in verbose
+    assert verbose.count("general criteria: 0/1 PASS (1 expected)") == 2  # the ablation on both plants
+    assert "EXPT  stability" in verbose
 
 
 def test_validate_only_no_report_no_pdf(monkeypatch, tmp_path, capsys):
@@ -158,13 +161,19 @@ def test_summary_cells_say_pass_fail_findings_and_no_gate():
     from harness.metrics import ClaimResult
     from harness.run import RunResult
 
-    def c(verdict, gating):
-        return ClaimResult("x", "f", "d", 1.0, "-", "<=", 0.5, verdict == "PASS", verdict, gating=gating)
+    from harness.judging import counted
+
+    def c(verdict, gating, claim_id="x"):
+        return ClaimResult(claim_id, "f", "d", 1.0, "-", "<=", 0.5, verdict == "PASS", verdict, gating=gating)
     run = RunResult("s", "truth", "completed", "completed", "/r", (), 1.0)
-    assert summary_cell(run, [c("PASS", True), c("FAIL", False)]) == "PASS, 1 finding"
-    assert summary_cell(run, [c("FAIL", True), c("FAIL", True), c("FAIL", False), c("FAIL", False)]) == "FAIL 2, 2 findings"
-    assert summary_cell(run, [c("PASS", False), c("FAIL", False)]) == "no gate, 1 finding"  # beyond the paper
-    assert summary_cell(run, [c("NOT EVALUATED", True)]) == "nothing judged"
+    assert summary_cell(run, counted([c("PASS", True), c("FAIL", False)])) == "PASS, 1 finding"
+    assert summary_cell(run, counted([c("FAIL", True), c("FAIL", True), c("FAIL", False), c("FAIL", False)])) == \
+        "FAIL 2, 2 findings"
+    assert summary_cell(run, counted([c("PASS", False), c("FAIL", False)])) == "no gate, 1 finding"  # beyond the paper
+    assert summary_cell(run, counted([c("NOT EVALUATED", True)])) == "nothing judged"
+    # the limiter ablation: its own claim gates; a FAIL of what the paper's roll gates on is expected
+    assert summary_cell(run, counted([c("PASS", True, "limiter_matters"), c("FAIL", False)], ablation=True)) == \
+        "PASS, 1 expected"
     assert summary_cell(None, []) == "not started"
     assert summary_cell(RunResult("s", "truth", "error", "crashed", "/r", (), 1.0), []) == "error"
 

@@ -3,10 +3,12 @@ verdict that did not pass), and the gating FAILs; validate's one line per run (r
 scenario x plant summary (summary_cell, summary_table), the overall line of fly and validate
 (overall_line), and the report phase's stage lines (report_progress).
 
-Words (and colours on a terminal; NO_COLOR=1 turns them off): PASS; FAIL, a gating verdict that failed;
-FIND, a finding: a FAIL that does not gate (a "beyond the paper" run, a demonstration, or a paper claim
-off the paper's scenarios); INFO, a machine-dependent measurement (the real-time margin) off its
-threshold, never gating unless the scenario asks; N/A, not evaluated (the reason given).
+Words (and colours on a terminal; NO_COLOR=1 turns them off), one per kind of harness.verdict_kinds (the
+rule the report counts by too): PASS; FAIL, a gating verdict that failed; FIND, a finding: a FAIL that
+does not gate (a "beyond the paper" run, a demonstration, or a paper claim off the paper's scenarios);
+INFO, a machine-dependent measurement (the real-time margin) off its threshold, never gating unless the
+scenario asks; EXPT, a FAIL of the limiter ablation expected by it (what the removed limiter guards);
+N/A, not evaluated (the reason given).
 """
 
 from __future__ import annotations
@@ -15,9 +17,11 @@ import os
 import sys
 import time
 
-from harness import metrics
+from harness import verdict_kinds as vk
 
-COLOURS = {"PASS": "32", "FAIL": "1;31", "FIND": "33", "INFO": "36", "N/A ": "2"}
+COLOURS = {"PASS": "32", "FAIL": "1;31", "FIND": "33", "INFO": "36", "EXPT": "34", "N/A ": "2"}
+MARK = {vk.PASS: "PASS", vk.FAIL: "FAIL", vk.FINDING: "FIND", vk.INFO: "INFO", vk.EXPECTED: "EXPT",
+        vk.NOT_EVALUATED: "N/A "}
 
 
 def progress_line(plant, t, total):
@@ -25,15 +29,10 @@ def progress_line(plant, t, total):
 
 
 def word(c) -> str:
-    """PASS, FAIL (gating), FIND (a FAIL that does not gate), INFO (machine-dependent) or N/A."""
-    from harness.criteria import MACHINE_DEPENDENT
-    if c.verdict == metrics.NOT_EVALUATED:
-        return "N/A "
-    if c.passed:
-        return "PASS"
-    if getattr(c, "gating", True):
-        return "FAIL"
-    return "INFO" if c.claim_id in MACHINE_DEPENDENT else "FIND"
+    """PASS, FAIL (gating), FIND (a FAIL that does not gate), INFO (machine-dependent) or N/A of a verdict
+    of a run that is not the limiter ablation (validate counts that one by harness.judging.counted)."""
+    return MARK[vk.kind(c.verdict or ("PASS" if c.passed else "FAIL"), c.gating, c.claim_id, c.figure,
+                        is_claim=c.group == "paper")]
 
 
 def _paint(mark: str, stream) -> str:
@@ -42,11 +41,10 @@ def _paint(mark: str, stream) -> str:
     return f"\033[{COLOURS[mark]}m{mark}\033[0m"
 
 
-def print_verdicts(results, brief: bool = False) -> None:
-    """One line per verdict (brief: the ones that did not pass); beneath a FAIL, FIND or INFO, its note
-    (what happened, in words)."""
-    for c in results:
-        mark = word(c)
+def print_verdicts(results, brief: bool = False, marks=None) -> None:
+    """One line per verdict (brief: the ones that did not pass); beneath a FAIL, FIND, INFO or EXPT, its note
+    (what happened, in words). marks: each verdict's word (default: word(c))."""
+    for c, mark in zip(results, marks or [word(c) for c in results]):
         if brief and mark == "PASS":
             continue
         shown = _paint(mark, sys.stdout)
@@ -59,22 +57,28 @@ def print_verdicts(results, brief: bool = False) -> None:
             print(f"        {note}")
 
 
-def print_claims(result) -> None:
+def print_claims(result, counted=None) -> None:
     """A run's verdicts: the paper's claims in full, the general criteria (the ones not passing in full,
-    a count of the rest)."""
+    a count of the rest). counted: (verdict, kind) pairs (harness.judging.counted) to print instead of
+    the run's claims and criteria as they are (validate --verbose: the ablation's own claim and kinds)."""
     label = getattr(result, "label", "") or result.scenario
     print(f"{label} on {result.plant}: {result.message}  ({result.out_dir})")
-    if result.claims:
+    if counted is None:
+        counted = [(c, None) for c in list(result.claims) + list(getattr(result, "criteria", ()))]
+    pairs = [(c, MARK[k] if k else word(c)) for c, k in counted]
+    claims = [(c, m) for c, m in pairs if c.group == "paper"]
+    general = [(c, m) for c, m in pairs if c.group != "paper"]
+    if claims:
         print("  paper claims:")
-        print_verdicts(result.claims)
-    general = getattr(result, "criteria", ())
+        print_verdicts([c for c, _ in claims], marks=[m for _, m in claims])
     if general:
-        marks = [word(c) for c in general]
+        marks = [m for _, m in general]
         extra = ", ".join(f"{marks.count(m)} {n}" for m, n in (("FAIL", "FAIL"), ("FIND", "finding"),
-                                                              ("INFO", "info"), ("N/A ", "not evaluated"))
+                                                              ("EXPT", "expected"), ("INFO", "info"),
+                                                              ("N/A ", "not evaluated"))
                           if marks.count(m))
         print(f"  general criteria: {marks.count('PASS')}/{len(general)} PASS" + (f" ({extra})" if extra else ""))
-        print_verdicts(general, brief=True)
+        print_verdicts([c for c, _ in general], brief=True, marks=marks)
 
 
 def gating_failures_of(result) -> list:
@@ -89,44 +93,47 @@ def say_failures(failures: list, where: str) -> None:
               f"{', '.join(sorted({c.claim_id for c in failures}))} ***", file=sys.stderr)
 
 
-def _count_marks(verdicts) -> dict:
-    marks = [word(c) for c in verdicts]
-    return {m: marks.count(m) for m in ("PASS", "FAIL", "FIND", "INFO", "N/A ")}
+def _count_marks(counted) -> dict:
+    marks = [MARK[k] for _, k in counted]
+    return {m: marks.count(m) for m in MARK.values()}
 
 
-def counts_text(verdicts) -> str:
-    """"PASS 27  FAIL 2 [id, id]  findings 3  info 1  n/e 2": the gating FAILs named, the rest counted."""
-    n = _count_marks(verdicts)
-    failed = sorted({c.claim_id for c in verdicts if word(c) == "FAIL"})
+def counts_text(counted) -> str:
+    """"PASS 27  FAIL 2 [id, id]  findings 3  expected 2  info 1  n/e 2": the gating FAILs named, the rest
+    counted. counted: a run's (verdict, kind) pairs (harness.judging.counted)."""
+    n = _count_marks(counted)
+    failed = sorted({c.claim_id for c, k in counted if k == vk.FAIL})
     parts = [f"PASS {n['PASS']}"] + ([f"{_paint('FAIL', sys.stdout)} {n['FAIL']} [{', '.join(failed)}]"] if failed else [])
-    parts += [f"{label} {n[m]}" for m, label in (("FIND", "findings"), ("INFO", "info"), ("N/A ", "n/e")) if n[m]]
+    parts += [f"{label} {n[m]}" for m, label in (("FIND", "findings"), ("EXPT", "expected"), ("INFO", "info"),
+                                                 ("N/A ", "n/e")) if n[m]]
     return "  ".join(parts)
 
 
-def run_line(result, verdicts, name_width: int = 0) -> list[str]:
+def run_line(result, counted, name_width: int = 0) -> list[str]:
     """What `validate` prints as a run finishes: one line (scenario, plant, status, verdict counts and
     the gating FAILs' ids); a second, the run's message, when it did not complete."""
     label = getattr(result, "label", "") or result.scenario
-    lines = [f"{label:{name_width}s}  {result.plant:6s}  {result.status:11s}  {counts_text(verdicts)}"]
+    lines = [f"{label:{name_width}s}  {result.plant:6s}  {result.status:11s}  {counts_text(counted)}"]
     if result.status != "completed":
         lines.append(f"    {result.message}  ({result.out_dir})")
     return lines
 
 
-def summary_cell(result, verdicts) -> str:
-    """A run in validate's summary table: PASS, FAIL n (gating), the findings counted; "no gate" for a
-    run nothing of which gates (beyond the paper: findings only); or its status."""
+def summary_cell(result, counted) -> str:
+    """A run in validate's summary table: PASS, FAIL n (gating), the findings and expected FAILs counted;
+    "no gate" for a run nothing of which gates (beyond the paper: findings only); or its status."""
     if result is None:
         return "not started"
     if result.status not in ("completed", "diverged"):
         return result.status
-    n = _count_marks(verdicts)
-    judged = [c for c in verdicts if c.verdict in ("PASS", "FAIL")]
+    n = _count_marks(counted)
+    judged = [c for c, _ in counted if c.verdict in ("PASS", "FAIL")]
+    more = (f", {_findings(n['FIND'])}" if n["FIND"] else "") + (f", {n['EXPT']} expected" if n["EXPT"] else "")
     if judged and not any(getattr(c, "gating", True) for c in judged):  # beyond the paper: findings only
         return f"no gate, {_findings(n['FIND'])}" + ("" if result.status == "completed" else " (diverged)")
     cell = f"FAIL {n['FAIL']}" if n["FAIL"] else ("PASS" if n["PASS"] else "nothing judged")
     cell += "" if result.status == "completed" else " (diverged)"
-    return cell + (f", {_findings(n['FIND'])}" if n["FIND"] else "")
+    return cell + more
 
 
 def _findings(n: int) -> str:
@@ -144,7 +151,7 @@ def summary_table(cells: dict, plants) -> list[str]:
 
 
 def overall_line(gating: list, runs: int, lost: list, interrupted: bool, where: str, note: str = "",
-                 findings: int = 0) -> str:
+                 findings: int = 0, expected: int = 0) -> str:
     """The last line of `fly` and `validate`: PASS, FAIL or INCOMPLETE, and why (printed on stdout).
     gating: the gating FAILs; lost: the runs that did not complete ("label on plant: status");
     note: what a FAIL does to the exit status, e.g. "(exit 0 without --strict)"."""
@@ -157,7 +164,8 @@ def overall_line(gating: list, runs: int, lost: list, interrupted: bool, where: 
         if lost:
             why.append(f"{len(lost)} run(s) did not complete: {', '.join(lost)}")
         return f"overall: {_paint('FAIL', sys.stdout)} - {'; '.join(why)} {where}" + (f" {note}" if note else "")
-    extra = f"; {findings} findings (FIND: not gating)" if findings else ""
+    extra = (f"; {findings} findings (FIND: not gating)" if findings else "") + \
+        (f"; {expected} expected by the limiter ablation (EXPT: what the removed limiter guards)" if expected else "")
     return f"overall: {_paint('PASS', sys.stdout)} - every gating verdict passes in {runs} run(s) {where}{extra}"
 
 

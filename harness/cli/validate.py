@@ -10,9 +10,9 @@ from pathlib import Path
 from harness import metrics
 from harness import scenario as scen
 from harness.cli.args import UserError
-from harness.cli.printing import (overall_line, print_claims, report_progress, run_line, summary_cell,
-                                  summary_table, word)
+from harness.cli.printing import overall_line, print_claims, report_progress, run_line, summary_cell, summary_table
 from harness.cli.runs import build_report_into
+from harness.verdict_kinds import ABLATION_SUFFIX
 
 PAPER_SCENARIOS = ("vv-roll-rudder-failure", "alpha-pulse", "beta-pulse")
 
@@ -29,8 +29,6 @@ BEYOND_PAPER_SCENARIOS = ("vv-roll-rudder-failure-unknown", "vv-roll-rudder-loss
 # realistic sensors (noise, bias, air-data lag, 1-2 frame delay) and MIL-F-8785C turbulence + a 1-cosine gust
 BEYOND_PAPER_SCENARIOS += ("vv-roll-sensors", "alpha-pulse-sensors", "alpha-pulse-turbulence", "vv-roll-turbulence")
 
-ABLATION_SUFFIX = "-no-limiter"
-
 # issue 22 (docs/laws.md): the paper's law without its central idea, on the paper's roll (the design
 # model frozen at trim: all of it, or A and B only with the affine term at the current state), and
 # the textbook fixed-gain LQ servo on the paper's three scenarios. Findings, never gating: each is
@@ -46,7 +44,8 @@ def without_limiter(s: scen.Scenario) -> scen.Scenario:
     raw["name"] = s.name + ABLATION_SUFFIX
     raw["controller"]["limiter"] = False
     raw["group"] = s.group  # the ablation judges the paper's own claim that the limiter matters
-    # a demonstration: its verdicts are findings; validate gates it on LIMITER_MATTERS alone
+    # a demonstration: it gates on LIMITER_MATTERS alone; its other FAILs count as findings or, what the
+    # removed limiter guards, as expected by the ablation (harness.verdict_kinds)
     raw["criteria"] = {**raw.get("criteria", {}), "gate": False}
     return scen.from_dict(raw, s.source + " (limiter off)")
 
@@ -77,30 +76,34 @@ def validate_jobs(out: Path) -> list:
 
 
 def _validate_summary(r) -> list[str]:
-    """The lines `validate` prints as a run finishes (the ablation: its one claim)."""
+    """The lines `validate --verbose` prints as a run finishes: every verdict with its kind (the ablation's
+    own claim with them, harness.judging.counted)."""
     import contextlib
     import io
-    if not r.scenario.endswith(ABLATION_SUFFIX):
-        buf = io.StringIO()
-        with contextlib.redirect_stdout(buf):
-            print_claims(r)
-        return buf.getvalue().rstrip("\n").splitlines()
-    lines = [f"{r.scenario} on {r.plant}: {r.message}  ({r.out_dir})"]
-    claim = _ablation_claim(r)
-    if claim:
-        lines.append(f"  {'PASS' if claim.passed else 'FAIL'}  {claim.description}: {claim.value:.3f} rad/s "
-                     f"{claim.op} {claim.threshold}")
-    return lines
+    buf = io.StringIO()
+    with contextlib.redirect_stdout(buf):
+        print_claims(r, verdicts_of(r))
+    return buf.getvalue().rstrip("\n").splitlines()
 
 
 def _ablation_claim(r):
     """The limiter-matters claim judged on an ablation run (None if the run has no usable history)."""
+    from harness.judging import ablation_claim
     if r.status in ("error", "interrupted"):
         return None
     try:
-        return metrics.LIMITER_MATTERS.judge(metrics.read_history(r.out_dir))
+        return ablation_claim(metrics.read_history(r.out_dir))
     except Exception:  # an unreadable history: not judged (the run's own status says why)
         return None
+
+
+def _criteria_values(r) -> dict:
+    """The [criteria] values of a run's run.json ({} when it cannot be read: the defaults)."""
+    from harness.verdict_kinds import criteria_values
+    try:
+        return criteria_values(json.loads((Path(r.out_dir) / "run.json").read_text(encoding="utf-8")))
+    except (OSError, ValueError, AttributeError):
+        return {}
 
 
 def _claim_folders(jobs, out: Path, force: bool) -> None:
@@ -145,19 +148,21 @@ def cmd_validate(args) -> int:
 
 
 def verdicts_of(r) -> list:
-    """The verdicts validate judges a run on (metrics.ClaimResult): its paper claims and general
-    criteria; the ablation: every one of those as a finding, and its limiter-matters claim gating."""
-    import dataclasses
+    """The verdicts validate counts a run by, each with its kind: (metrics.ClaimResult, kind) pairs
+    (harness.judging.counted, the rule the report counts by): its paper claims and general criteria; the
+    ablation's with its own claim, the one that gates, and its FAILs of what the removed limiter guards
+    counted as expected by it."""
+    from harness.judging import counted
     verdicts = list(r.claims) + list(getattr(r, "criteria", ()))
     if not r.scenario.endswith(ABLATION_SUFFIX):
-        return verdicts
+        return counted(verdicts)
     claim = _ablation_claim(r)
-    return [dataclasses.replace(c, gating=False) for c in verdicts] + ([claim] if claim else [])
+    return counted(verdicts + ([claim] if claim else []), ablation=True, values=_criteria_values(r))
 
 
 def _validate(args, out: Path, jobs) -> int:
-    from harness.criteria import gating_failures
     from harness.execute import run_jobs
+    from harness.verdict_kinds import EXPECTED, FAIL, FINDING
     from harness.progress import ValidateProgress
     _claim_folders(jobs, out, args.force)
     print(f"validating: {len(jobs)} runs into {out}/runs with {args.workers} worker processes "
@@ -183,7 +188,7 @@ def _validate(args, out: Path, jobs) -> int:
         drawn = early.finish() if early else None
     results = outcome.results
     # the ablation gates only on its own claim; "beyond the paper" runs never gate
-    gating = [c for r in results for c in gating_failures(verdicts(r))]
+    gating = [c for r in results for c, kind in verdicts(r) if kind == FAIL]
     for r in results:
         if r.status == "error":
             _record_lost_run(Path(r.out_dir), r.message)
@@ -202,9 +207,9 @@ def _validate(args, out: Path, jobs) -> int:
         print(f"error: {r.scenario} on {r.plant}: {r.message}", file=sys.stderr)
     _print_summary(jobs, results, verdicts)
     lost = [f"{r.label or r.scenario} on {r.plant}: {r.status}" for r in results if r.status != "completed"]
-    findings = sum(word(c) == "FIND" for r in results for c in verdicts(r))
+    kinds = [kind for r in results for _, kind in verdicts(r)]
     print(overall_line(gating, len(results), lost, outcome.interrupted, GATING_WORDS,
-                       "" if args.strict else "(exit 0 without --strict)", findings))
+                       "" if args.strict else "(exit 0 without --strict)", kinds.count(FINDING), kinds.count(EXPECTED)))
     if outcome.interrupted:
         return 130
     return 1 if errors or (args.strict and gating) else 0

@@ -8,9 +8,9 @@ from dataclasses import asdict, dataclass, fields, replace
 
 from harness import clearance
 from harness.metrics import INTEGRATOR_TOL_1_S
+from harness.verdict_kinds import MACHINE_DEPENDENT  # noqa: F401 (harness.criteria exports it)
 
 GROUPS = ("paper", "general")
-MACHINE_DEPENDENT = ("real_time_margin",)  # measured wall time: differs run to run and machine to machine
 DT_S = 0.01
 MAX_ROLL_LEGS = 100  # as many as a channel has elements (harness.scenario MAX_ELEMENTS_PER_CHANNEL)
 
