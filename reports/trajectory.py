@@ -88,11 +88,17 @@ def _agreement_rows(truth: dict, jsb: dict) -> list:
     return rows
 
 
+# the figure's fixed layout (inches): tight_layout searched it for each figure (~40 % of its CPU, with the four
+# panels' "best" legend places); the margins hold tick labels of six characters ("−10000") and the axis labels
+WIDTH_IN, HEIGHT_IN = 10.0, 6.5
+LEFT_IN, RIGHT_IN, COLUMN_GAP_IN, BOTTOM_IN, ROW_GAP_IN, TITLE_IN, LEGEND_IN = 0.85, 0.3, 0.95, 0.55, 0.65, 0.42, 0.3
+
+
 def _figure(runs: list[dict], label: str, threshold_pct: float) -> Figure:
     """Altitude change, true airspeed, the dynamic-pressure change the criterion judges (its band shaded)
-    and the ground track, both plants."""
+    and the ground track, both plants; one legend above the panels (each panel's was the same plants)."""
     with matplotlib.rc_context(FONTS):  # this process's figure of the layout, emptied (encoded before the next)
-        fig, axes = reused_axes(("trajectory",), lambda: new_axes(2, 2, 10.0, 6.5, sharex=False))
+        fig, axes = reused_axes(("trajectory",), lambda: new_axes(2, 2, WIDTH_IN, HEIGHT_IN, sharex=False))
         ax = axes.reshape(2, 2)
         for r in runs:
             df, c = r["df"], PLANT_COLOR.get(r["plant"], "k")
@@ -102,17 +108,23 @@ def _figure(runs: list[dict], label: str, threshold_pct: float) -> Figure:
             ax[1, 0].plot(df.t_s, qbar_change_pct(df), color=c, label=name)
             ax[1, 1].plot(df.east_ft, df.north_ft, color=c, label=name)
             ax[1, 1].plot(df.east_ft.iloc[:1], df.north_ft.iloc[:1], "o", color=c, ms=4)
-        ax[1, 0].axhspan(-threshold_pct, threshold_pct, color="tab:green", alpha=0.12,
-                         label=f"±{threshold_pct:g} % (truth_model_hypothesis)")
+        band = ax[1, 0].axhspan(-threshold_pct, threshold_pct, color="tab:green", alpha=0.12,
+                                label=f"±{threshold_pct:g} % (truth_model_hypothesis)")
         for a, (xl, yl) in zip(ax.flat, (("time t (s)", "altitude change (ft)"), ("time t (s)", "true airspeed (ft/s)"),
                                          ("time t (s)", r"$\bar{q}$ change from the trim (%)"), ("east (ft)", "north (ft)"))):
             a.set_xlabel(xl)
             a.set_ylabel(yl)
             a.grid(alpha=0.3)
-            a.legend(loc="best")
         ax[1, 1].set_aspect("equal", adjustable="datalim")
-        fig.suptitle(escape(label) + ": trajectory")
-        fig.tight_layout()
+        panel_w = (WIDTH_IN - LEFT_IN - RIGHT_IN - COLUMN_GAP_IN) / 2
+        panel_h = (HEIGHT_IN - TITLE_IN - LEGEND_IN - BOTTOM_IN - ROW_GAP_IN) / 2
+        fig.subplots_adjust(left=LEFT_IN / WIDTH_IN, right=1 - RIGHT_IN / WIDTH_IN, bottom=BOTTOM_IN / HEIGHT_IN,
+                            top=1 - (TITLE_IN + LEGEND_IN) / HEIGHT_IN, wspace=COLUMN_GAP_IN / panel_w,
+                            hspace=ROW_GAP_IN / panel_h)
+        handles, labels = ax[0, 0].get_legend_handles_labels()
+        fig.legend(handles + [band], labels + [band.get_label()], loc="upper center", ncol=len(handles) + 1,
+                   frameon=False, bbox_to_anchor=(0.5, 1 - TITLE_IN / HEIGHT_IN), borderaxespad=0.0)
+        fig.suptitle(escape(label) + ": trajectory", y=1 - 0.08 / HEIGHT_IN, va="top")
     return Figure(png_b64(fig), f"Trajectory of {escape(label)}: altitude change, true airspeed, the dynamic "
                                 f"pressure's change from the trim (what truth_model_hypothesis judges, its "
                                 f"±{threshold_pct:g} % band shaded) and the ground track (start marked).",

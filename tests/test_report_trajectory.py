@@ -74,10 +74,29 @@ def test_the_figures_are_drawn_on_one_reused_figure_with_a_new_figures_pixels(re
     assert ("trajectory",) in plots._REUSED  # a figure was kept for the next case
     fig = plots._REUSED[("trajectory",)][0]
     reused = trajectory._figure(other, "second", 2.5)
-    assert len(fig.axes[2].patches) == 1 and all(ax.get_legend() is not None for ax in fig.axes)  # not piled up
+    assert len(fig.axes[2].patches) == 1 and len(fig.legends) == 1  # not piled up
     assert sum(len(ax.lines) for ax in fig.axes) == 10  # 4 panels x 2 plants + the 2 start marks
     plots._REUSED.clear()
     fresh = trajectory._figure(other, "second", 2.5)
     a, b = _png_pixels(reused), _png_pixels(fresh)
     assert a.shape == b.shape and int(np.abs(a - b).max()) == 0
     assert _png_pixels(trajectory._figure(reversal_runs, "first", 5.0)).shape == a.shape
+
+
+def test_one_legend_above_the_panels_and_every_label_inside_the_figure(reversal_runs):
+    """The plants and the criterion's band named once, above the panels (each panel had its own legend of the
+    same plants, placed by a search); the fixed layout keeps every panel's tick and axis labels inside the
+    figure and clear of the other panels and of the legend."""
+    from reports import plots
+    plots._REUSED.clear()
+    trajectory._figure(reversal_runs, "first", 5.0)
+    fig = plots._REUSED[("trajectory",)][0]
+    assert all(ax.get_legend() is None for ax in fig.axes) and len(fig.legends) == 1
+    assert [t.get_text() for t in fig.legends[0].get_texts()] == ["truth", "JSBSim", "±5 % (truth_model_hypothesis)"]
+    renderer = fig.canvas.get_renderer()
+    legend = fig.legends[0].get_window_extent(renderer)
+    boxes = [ax.get_tightbbox(renderer) for ax in fig.axes]
+    for i, box in enumerate(boxes):
+        assert fig.bbox.x0 <= box.x0 and box.x1 <= fig.bbox.x1 and fig.bbox.y0 <= box.y0 and box.y1 <= legend.y0
+        assert not any(box.overlaps(other) for other in boxes[i + 1:])
+    assert legend.y1 < fig.texts[0].get_window_extent(renderer).y0  # below the title
