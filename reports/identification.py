@@ -19,7 +19,8 @@ import numpy as np
 import pandas as pd
 
 from reports.document import FAIL, PASS, Cell, Figure, Section, Table
-from reports.plots import escape, new_axes, png_b64, reused_axes
+from reports.cases import plant_key
+from reports.plots import PLANT_NAME, escape, new_axes, png_b64, reused_axes
 from reports.sections import section_builder
 
 TOLERANCE_FRACTION = 0.10
@@ -114,33 +115,66 @@ def _fmt(v: float, digits: int = 4) -> str:
     return "—" if v is None or (isinstance(v, float) and math.isnan(v)) else f"{v:.{digits}g}"
 
 
-def _estimate_figure(ident: pd.DataFrame, names, t_fail: float, title: str) -> Figure:
-    height_in = 1.9 * len(names) + 0.6  # this process's figure of the layout, emptied (encoded before the next)
-    fig, axes = reused_axes(("identification", len(names)), lambda: new_axes(len(names), 1, 8.0, height_in))
-    t = ident.t_s.values
-    for ax, name in zip(axes, names):
-        est, sd = ident[name].values, ident[f"{name}_sd"].values
-        ax.fill_between(t, est - 2 * sd, est + 2 * sd, color="tab:blue", alpha=0.18, lw=0, label="estimate ± 2 sd")
-        ax.plot(t, est, color="tab:blue", lw=1.0, label="estimate")
-        ax.plot(t, ident[f"{name}_used"].values, color="tab:orange", lw=1.2, ls="--", label="used by the law")
-        ax.plot(t, ident[f"{name}_true"].values, color="k", lw=1.0, drawstyle="steps-post", label="plant (truth)")
-        if f"{name}_projected" in ident and ident[f"{name}_projected"].any():
-            ax.fill_between(t, 0, 1, where=ident[f"{name}_projected"].values > 0, transform=ax.get_xaxis_transform(),
-                            color="tab:red", alpha=0.12, lw=0, step="post", label="law's value projected to 0")
-        ax.axvline(t_fail, color="darkred", ls=(0, (2, 2)), lw=1.0)
-        true = ident[f"{name}_true"].values
-        span = max(np.ptp(np.concatenate([true, ident[f"{name}_used"].values])), 0.2 * abs(true[0]), 1e-6)
-        ax.set_ylim(min(true.min(), ident[f"{name}_used"].min()) - 0.5 * span,
-                    max(true.max(), ident[f"{name}_used"].max()) + 0.5 * span)
-        ax.set_ylabel(LABEL.get(name, name), fontsize=8)
-        ax.grid(alpha=0.3)
-    axes[0].legend(fontsize=7, ncol=4, loc="upper right")
-    axes[-1].set_xlabel("t (s)")
-    fig.suptitle(escape(title), fontsize=10)
-    fig.tight_layout()
-    return Figure(png_b64(fig), f"{title}: identified derivatives of the failed surface against the plant's "
-                                f"(band: ± 2 sd; dashed: the set the guard let the law use; red line: failure onset; red "
-                                f"shading: the law's value is the guard's projection to 0, not an estimate)")
+# the estimate figure's fixed layout (inches; tight_layout searched it for each figure): a column per plant, a row per
+# derivative, the rows' y shared by the plants (the right column's tick labels are the left one's)
+WIDTH_IN, ROW_IN, ROW_GAP_IN, COLUMN_GAP_IN = 10.0, 1.75, 0.15, 0.3
+LEFT_IN, RIGHT_IN, TOP_IN, BOTTOM_IN = 0.85, 0.15, 0.88, 0.5
+LEGEND_Y_IN = 0.3  # the legend's top below the figure's top
+
+
+def _row_limits(columns: list[tuple], name: str) -> tuple[float, float]:
+    """A derivative's y range over every plant's column: the plant's value and the law's with half their span
+    (at least a fifth of the intact value) either side, so each column shows what the other shows."""
+    true = np.concatenate([ident[f"{name}_true"].values for _, ident, _ in columns])
+    used = np.concatenate([ident[f"{name}_used"].values for _, ident, _ in columns])
+    span = max(np.ptp(np.concatenate([true, used])), 0.2 * abs(true[0]), 1e-6)
+    return min(true.min(), used.min()) - 0.5 * span, max(true.max(), used.max()) + 0.5 * span
+
+
+def _estimate_figure(columns: list[tuple[str, pd.DataFrame, float]], names, label: str) -> Figure:
+    """One run label's identified derivatives, a column per plant ((plant name, identification.csv, failure onset
+    s), in the report's plant order; the pair was a figure each), a row per derivative, one legend."""
+    cols = len(columns)
+    height_in = TOP_IN + ROW_IN * len(names) + ROW_GAP_IN * (len(names) - 1) + BOTTOM_IN
+    fig, axes = reused_axes(("identification", len(names), cols),  # this process's, emptied (encoded before the next)
+                            lambda: new_axes(len(names), cols, WIDTH_IN, height_in, sharey="row"))
+    axes = axes.reshape(len(names), cols)
+    entries = {}
+    for c, (plant, ident, t_fail) in enumerate(columns):
+        t = ident.t_s.values
+        for r, name in enumerate(names):
+            ax = axes[r, c]
+            est, sd = ident[name].values, ident[f"{name}_sd"].values
+            drawn = [ax.fill_between(t, est - 2 * sd, est + 2 * sd, color="tab:blue", alpha=0.18, lw=0,
+                                     label="estimate ± 2 sd"),
+                     ax.plot(t, est, color="tab:blue", lw=1.0, label="estimate")[0],
+                     ax.plot(t, ident[f"{name}_used"].values, color="tab:orange", lw=1.2, ls="--",
+                             label="used by the law")[0],
+                     ax.plot(t, ident[f"{name}_true"].values, color="k", lw=1.0, drawstyle="steps-post",
+                             label="plant (truth)")[0]]
+            if f"{name}_projected" in ident and ident[f"{name}_projected"].any():
+                drawn.append(ax.fill_between(t, 0, 1, where=ident[f"{name}_projected"].values > 0,
+                                             transform=ax.get_xaxis_transform(), color="tab:red", alpha=0.12, lw=0,
+                                             step="post", label="law's value projected to 0"))
+            for artist in drawn:
+                entries.setdefault(artist.get_label(), artist)
+            ax.axvline(t_fail, color="darkred", ls=(0, (2, 2)), lw=1.0)
+            ax.grid(alpha=0.3)
+            if c == 0:
+                ax.set_ylabel(LABEL.get(name, name), fontsize=8)
+                ax.set_ylim(*_row_limits(columns, name))
+        axes[0, c].set_title(escape(plant), fontsize=9)
+        axes[-1, c].set_xlabel("t (s)")
+    panel_w = (WIDTH_IN - LEFT_IN - RIGHT_IN - COLUMN_GAP_IN * (cols - 1)) / cols
+    fig.subplots_adjust(left=LEFT_IN / WIDTH_IN, right=1 - RIGHT_IN / WIDTH_IN, bottom=BOTTOM_IN / height_in,
+                        top=1 - TOP_IN / height_in, wspace=COLUMN_GAP_IN / panel_w, hspace=ROW_GAP_IN / ROW_IN)
+    fig.legend(list(entries.values()), list(entries.keys()), loc="upper center", ncol=len(entries), frameon=False,
+               fontsize=7, bbox_to_anchor=(0.5, 1 - LEGEND_Y_IN / height_in), borderaxespad=0.0)
+    fig.suptitle(escape(f"{label}: identified derivatives"), fontsize=10, y=1 - 0.06 / height_in, va="top")
+    return Figure(png_b64(fig), f"{label}: identified derivatives of the failed surface against the plant's, "
+                                f"{' and '.join(p for p, _, _ in columns)} side by side (band: ± 2 sd; dashed: the set "
+                                f"the guard let the law use; red line: failure onset; red shading: the law's value is "
+                                f"the guard's projection to 0, not an estimate)")
 
 
 @section_builder(order=45)
@@ -196,10 +230,16 @@ def _identification_section(runs: list[dict]) -> Section | None:
     info = _information_table(identified)
     if info is not None:
         sec.add(info)
-    for r in identified:
-        surface, t_fail = _failure(r["info"])
-        sec.add(_estimate_figure(read_identification(r["path"]), FAILED_DERIVATIVES[surface], t_fail,
-                                 f"{r.get('label', r['scenario'])} on {r['plant']}"))
+    by_label: dict[str, list[dict]] = {}
+    for r in identified:  # a run label's plants in one figure, side by side
+        by_label.setdefault(r.get("label", r["scenario"]), []).append(r)
+    for label, plant_runs in by_label.items():
+        plant_runs = sorted(plant_runs, key=lambda r: plant_key(r["plant"]))
+        surfaces = {_failure(r["info"])[0] for r in plant_runs}
+        for surface in sorted(surfaces):  # one failed surface per label (a configuration flies one scenario)
+            columns = [(PLANT_NAME.get(r["plant"], r["plant"]), read_identification(r["path"]), _failure(r["info"])[1])
+                       for r in plant_runs if _failure(r["info"])[0] == surface]
+            sec.add(_estimate_figure(columns, FAILED_DERIVATIVES[surface], label))
     comparison = _comparison_table(failure_runs)
     if comparison is not None:
         sec.add(comparison)

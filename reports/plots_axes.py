@@ -250,13 +250,14 @@ class ReportAxes(Axes):
 _REUSED: dict = {}  # this process's figures by layout, for reused_axes
 
 
-def new_axes(rows: int, cols: int, width_in: float, height_in: float = 1.0, sharex: bool = True
-             ) -> tuple[Figure, np.ndarray]:
+def new_axes(rows: int, cols: int, width_in: float, height_in: float = 1.0, sharex: bool = True,
+             sharey: bool | str = False) -> tuple[Figure, np.ndarray]:
     """A figure on the report's canvas with rows x cols panels (sharing the time axis unless ``sharex`` is
-    False; the axes, flat); its axes compute their ticks once per draw."""
+    False; ``sharey`` as matplotlib's subplots, e.g. "row"; the axes, flat); its axes compute their ticks once per draw."""
     fig = ReportFigure(figsize=(width_in, height_in))
     AggCanvas(fig)
-    return fig, fig.subplots(rows, cols, sharex=sharex, squeeze=False, subplot_kw={"axes_class": ReportAxes}).ravel()
+    return fig, fig.subplots(rows, cols, sharex=sharex, sharey=sharey, squeeze=False,
+                             subplot_kw={"axes_class": ReportAxes}).ravel()
 
 
 def reused_axes(key: tuple, make) -> tuple[Figure, np.ndarray]:

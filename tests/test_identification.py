@@ -320,12 +320,35 @@ def test_the_estimate_figures_are_drawn_on_one_reused_figure_with_a_new_figures_
     def pixels(figure):
         return np.asarray(Image.open(io.BytesIO(base64.b64decode(figure.png_b64))).convert("RGB")).astype(int)
     plots._REUSED.clear()
-    identification._estimate_figure(ident, names, 2.0, "first")
-    assert ("identification", len(names)) in plots._REUSED  # kept for the next run's figure
-    reused = pixels(identification._estimate_figure(other, names, 2.5, "second"))
+    identification._estimate_figure([("truth", ident, 2.0), ("JSBSim", other, 2.0)], names, "first")
+    assert ("identification", len(names), 2) in plots._REUSED  # kept for the next run's figure
+    reused = pixels(identification._estimate_figure([("truth", other, 2.5), ("JSBSim", ident, 2.5)], names, "second"))
     plots._REUSED.clear()
-    fresh = pixels(identification._estimate_figure(other, names, 2.5, "second"))
+    fresh = pixels(identification._estimate_figure([("truth", other, 2.5), ("JSBSim", ident, 2.5)], names, "second"))
     assert reused.shape == fresh.shape and int(np.abs(reused - fresh).max()) == 0
+
+
+def test_a_labels_plants_are_one_figure_side_by_side(tmp_path_factory):
+    """A configuration identified on both plants: one figure, a column per plant in the report's plant order (the pair
+    was a figure each), a row per derivative with the plants' y range shared, one legend naming each kind of line."""
+    from reports import identification, plots
+    from reports.build import load_run
+    from reports.document import Figure
+    _, out = _loss_run("truth", tmp_path_factory)
+    base = dict(load_run(out), label="loss+identified", case_index=0)
+    plots._REUSED.clear()
+    sec = identification.identification_section([dict(base, plant="jsbsim"), base])
+    figs = [b for b in sec.blocks if isinstance(b, Figure)]
+    assert len(figs) == 1 and "truth and JSBSim side by side" in figs[0].caption
+    names = identification.FAILED_DERIVATIVES["rudder"]
+    fig = plots._REUSED[("identification", len(names), 2)][0]
+    assert [ax.get_title() for ax in fig.axes[:2]] == ["truth", "JSBSim"]
+    assert len(fig.legends) == 1 and not any(ax.get_legend() for ax in fig.axes)
+    assert {"estimate ± 2 sd", "estimate", "used by the law", "plant (truth)"} <= \
+        {t.get_text() for t in fig.legends[0].get_texts()}
+    for r in range(len(names)):
+        assert fig.axes[2 * r].get_ylim() == fig.axes[2 * r + 1].get_ylim()
+        assert len(fig.axes[2 * r].lines) == len(fig.axes[2 * r + 1].lines) == 4  # estimate, used, plant, onset
 
 
 def test_projection_to_zero_is_flagged_in_the_data(tmp_path_factory):
