@@ -1,7 +1,8 @@
 """The report's PDF: a reports.document.Document typeset by Typst (PyPI ``typst``, the Rust typesetter).
 
 The Document goes to Typst as data, never as markup: every block becomes JSON (``document_data``), the
-figures' PNGs files beside it, and one template (templates/document.typ) lays them out: A4, the running
+figures files beside it (each PNG as a one-page PDF of its own pixels, reports.pdf_images: Typst embeds that
+as it is, a PNG it decodes and deflates again), and one template (templates/document.typ) lays them out: A4, the running
 footer (the title, "page X of Y"), the contents with page numbers and leader dots, every top-level
 section and every scenario page (Section css "page") starting a page, headings kept with what follows,
 numbered figures and tables with their captions, half-width figures two to a row, the figures' verdict
@@ -34,6 +35,7 @@ import tempfile
 from pathlib import Path
 
 from reports.document import BulletList, Document, Figure, Section, Table, number_document
+from reports.pdf_images import png_as_pdf
 
 TEMPLATE = Path(__file__).parent / "templates" / "document.typ"
 CONTENT_WIDTH_PT = (210.0 - 22.0) / 25.4 * 72.0  # A4 less the template's 11-mm side margins
@@ -83,8 +85,12 @@ class _Data:
     def figure(self, f: Figure) -> dict:
         png = base64.b64decode(f.png_b64)
         self.count += 1
-        name = f"figure-{self.count}.png"
-        (self.folder / name).write_bytes(png)
+        try:
+            wrapped = png_as_pdf(png)  # its pixels as they are, for Typst to embed without a decode/re-encode
+        except ValueError as exc:
+            raise PdfError(f"figure {f.number or self.count}: {exc}") from None
+        name = f"figure-{self.count}.{'pdf' if wrapped else 'png'}"
+        (self.folder / name).write_bytes(wrapped or png)
         width = min(1.0, _png_width_px(png) * PX_TO_PT / CONTENT_WIDTH_PT)
         mark = f.mark and {"css": f.mark.css, "symbol": f.mark.symbol, "headline": _text(f.mark.headline),
                            "items": [_text(i) for i in f.mark.items]}

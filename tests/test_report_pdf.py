@@ -15,7 +15,7 @@ from matplotlib.figure import Figure
 from PIL import Image
 from pypdf import PdfReader
 
-from reports import pdf, plots
+from reports import pdf, pdf_images, plots
 from reports.document import FAIL, PASS, WARN, BannerLine, BulletList, Cell, Document, Mark, Section, Table
 from reports.document import Figure as DocFigure
 
@@ -158,12 +158,17 @@ def test_every_page_has_its_footer_and_the_contents_page_numbers_and_links_go_to
 
 
 def _images(page):
-    """(x, y, width, height) in points of every image drawn on a page."""
+    """(x, y, width, height) in points of every image drawn on a page: an image XObject of the page's, or a
+    form XObject holding one (a figure handed to Typst as a one-page PDF, reports.pdf_images: its box scaled)."""
     found = []
+    xobjects = page["/Resources"].get("/XObject") or {}
 
     def visit(op, args, cm, tm):
-        if op == b"Do":
-            found.append(tuple(round(float(v), 1) for v in (cm[4], cm[5], cm[0], cm[3])))
+        if op == b"Do" and args[0] in xobjects:  # not the Do inside a form (its own resources' names)
+            x = xobjects[args[0]].get_object()
+            w, h = (1.0, 1.0) if x["/Subtype"] == "/Image" else [float(x["/BBox"][k + 2]) - float(x["/BBox"][k])
+                                                                   for k in (0, 1)]
+            found.append(tuple(round(float(v), 1) for v in (cm[4], cm[5], cm[0] * w, cm[3] * h)))
     page.extract_text(visitor_operand_before=visit)
     return found
 
@@ -175,7 +180,8 @@ def test_half_figures_go_two_to_a_row_and_each_figure_is_its_png(tmp_path):
     assert [b["k"] for b in page] == ["p", "row", "row", "section"]
     assert [len(b["figures"]) for b in page[1:3]] == [2, 1]
     src = page[1]["figures"][0]["src"]
-    assert (tmp_path / "data" / src).read_bytes() == base64.b64decode(doc.sections[0].blocks[1].blocks[1].png_b64)
+    png = base64.b64decode(doc.sections[0].blocks[1].blocks[1].png_b64)
+    assert (tmp_path / "data" / src).read_bytes() == pdf_images.png_as_pdf(png)  # its pixels as the PNG has them
     reader = PdfReader(str(_pdf(tmp_path)))
     scenario = next(p for p in reader.pages if _text(p).startswith("1.1 scenario-0"))
     (a, b, c) = _images(scenario)
