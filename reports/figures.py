@@ -21,6 +21,7 @@ from dataclasses import replace
 import numpy as np
 
 from reports import document, plots
+from reports.figures_difference import DIFF_CHANNELS, diff_series, difference_figure, plant_difference  # noqa: F401
 from reports.plots import Panel, Ref
 
 DEG = 180.0 / math.pi
@@ -259,48 +260,6 @@ def _paper_damping_ref(runs: list[dict]) -> tuple:
     return ()
 
 
-DIFF_CHANNELS = [("phi_deg", r"bank $\phi$ (deg)"), ("p_stab_rad_s", r"$P_{stab}$ (rad/s)"),
-                 ("q_rad_s", r"$Q$ (rad/s)"), ("r_stab_rad_s", r"$R_{stab}$ (rad/s)"),
-                 ("alpha_stab_deg", r"$\alpha_{stab}$ (deg)"), ("beta_deg", r"$\beta$ (deg)")]
-
-
-def diff_series(a, b, col: str) -> tuple[np.ndarray, np.ndarray]:
-    """b - a on the common rows; bank differences wrapped to [-180, 180)."""
-    n = min(len(a), len(b))
-    t = a.t_s.values[:n]
-    d = b[col].values[:n] - a[col].values[:n]
-    if col == "phi_deg":
-        d = (d + 180.0) % 360.0 - 180.0
-    return t, d
-
-
-DIFF_LEFT_IN = 0.7  # the differences' tick labels are long (-0.0025): at the overlays' 0.55 in, Q's label was cut
-
-
-def difference_figure(truth: dict, jsb: dict, title: str):
-    """JSBSim - truth of the six channels, two columns of three panels, at the printed size of the others
-    (this process's figure of that layout, plots.reused_axes: encode it before the next call)."""
-    import matplotlib
-    width, panel, fontsize = plots.FIG_WIDTH_IN, 0.8, plots.COMPACT_FONTS["axes.titlesize"]
-    lines = plots.title_lines(f"{title}: JSBSim − truth (angles wrapped)", width, fontsize)
-    top_in = plots.TITLE_IN + 0.1 + (len(lines) - 1) * 1.2 * fontsize / 72.0  # a title line more: its height
-    height = top_in + 3 * panel + 2 * 0.12 + plots.BOTTOM_IN
-    with matplotlib.rc_context(plots.COMPACT_FONTS):
-        fig, axes = plots.reused_axes(("difference", width), lambda: plots.new_axes(3, 2, width))
-        fig.set_size_inches(width, height)
-        for ax, (col, label) in zip(axes, DIFF_CHANNELS):
-            t, d = diff_series(truth["df"], jsb["df"], col)
-            ax.plot(t, d, color="k", lw=0.9)
-            ax.set_ylabel(label)
-            plots.grid_on(ax)
-        for ax in axes[-2:]:
-            ax.set_xlabel("time t (s)")
-        fig.subplots_adjust(left=DIFF_LEFT_IN / width, right=1 - plots.RIGHT_IN / width, wspace=0.62,
-                            bottom=plots.BOTTOM_IN / height, top=1 - top_in / height, hspace=0.12 / panel)
-        fig.suptitle(plots.escape("\n".join(lines)), y=1 - 0.04 / height, va="top", fontsize=fontsize)
-    return fig
-
-
 KEY_FIGURES = {"roll": ("Fig. 2", "Fig. 4", "Fig. 3", "Fig. 6"), "alpha_pulse": ("Fig. 7", "Fig. 8", "Fig. 9"),
                "beta_pulse": ("Fig. 10", "Fig. 11", "Fig. 12")}  # the body's page; the rest to the appendix
 KEY_COUNT = 4  # figures on a scenario's page at most (two rows of two at their printed size)
@@ -401,13 +360,9 @@ def scenario_figures(runs: list[dict], by_case: bool) -> list[document.Figure]:
     with_margins = [r for r in with_modes if {"disk_gm_de_db", "disk_pm_de_deg", "disk_gm_multi_db"} <= set(r["modes"])]
     if with_margins:
         out.append(margins_figure(with_margins, by_case, name, runs))
-    cases = {}
-    for r in flown:
-        cases.setdefault(r["label"], {})[r["plant"]] = r
-    for label, by_plant in cases.items():
-        if {"truth", "jsbsim"} <= set(by_plant):
-            fig = difference_figure(by_plant["truth"], by_plant["jsbsim"], label)
-            out.append(_figure(fig, f"Plant difference JSBSim − truth, {label}.", ()))
+    difference = plant_difference(flown, name)
+    if difference is not None:
+        out.append(_figure(*difference, ()))
     marks.mark_figures(out, runs, paper)
     choose_key(out)
     return out

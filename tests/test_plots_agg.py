@@ -193,12 +193,37 @@ def test_the_plant_difference_figure_keeps_every_axis_label_inside_the_figure():
     jsb = truth.copy()
     for c, _ in figures.DIFF_CHANNELS:
         jsb[c] = truth[c] - 0.0045 * t / 5 + 0.001  # the longest tick labels: -0.0050, -0.0025, 0.0000
-    fig = figures.difference_figure({"df": truth}, {"df": jsb}, "case")
+    fig = figures.difference_figure([("case", {"df": truth}, {"df": jsb}, "k")], "case")
     _pixels(fig, plots.AggCanvas)
     renderer = fig.canvas.get_renderer()
     for ax in fig.axes:
         box = ax.yaxis.label.get_window_extent(renderer)
         assert box.x0 >= 0, ax.get_ylabel()  # Q's label was cut at the figure's left edge
+
+
+def test_a_comparisons_plant_differences_are_one_figure_each_configuration_in_its_colour():
+    """Several configurations flown on both plants: one difference figure (they were one each), each configuration's
+    six differences in its run's colour, named once in a legend above the panels; one configuration: black, no legend."""
+    from reports import figures
+    t = np.arange(201) * 0.01
+    truth = pd.DataFrame({"t_s": t, **{c: np.sin(t) for c, _ in figures.DIFF_CHANNELS}})
+    runs = [{"label": label, "plant": plant, "case_index": i, "df": truth + (0.0 if plant == "truth" else 0.01 * (i + 1))}
+            for i, label in enumerate(("base", "base+law=lqr", "base+linearization=frozen")) for plant in ("truth", "jsbsim")]
+    plots._REUSED.clear()
+    fig, caption = figures.plant_difference(runs, "base")
+    assert caption.startswith("Plant difference JSBSim − truth of the 3 configurations") and "base+law=lqr" in caption
+    assert [t.get_text() for t in fig.legends[0].get_texts()] == ["base", "base+law=lqr", "base+linearization=frozen"]
+    for ax in fig.axes:
+        assert [ln.get_color() for ln in ax.lines] == list(plots.CASE_COLORS[:3])
+        assert np.allclose([ln.get_ydata()[0] for ln in ax.lines], [0.01, 0.02, 0.03])
+    _pixels(fig, plots.AggCanvas)
+    renderer = fig.canvas.get_renderer()
+    legend = fig.legends[0].get_window_extent(renderer)
+    assert all(ax.get_tightbbox(renderer).y1 <= legend.y0 + 1 for ax in fig.axes)  # the legend above the panels
+    fig, caption = figures.plant_difference(runs[:2] + [dict(runs[2], plant="other")], "base")
+    assert caption == "Plant difference JSBSim − truth, base." and not fig.legends
+    assert all([ln.get_color() for ln in ax.lines] == ["k"] for ax in fig.axes)
+    assert figures.plant_difference([r for r in runs if r["plant"] == "truth"], "base") is None
 
 
 def test_the_margins_figure_s_axis_labels_stay_beside_their_own_panels_inside_the_figure():
