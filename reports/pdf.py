@@ -32,6 +32,7 @@ import json
 import re
 import struct
 import tempfile
+import threading
 from pathlib import Path
 
 from reports.document import BulletList, Document, Figure, Section, Table, number_document
@@ -162,20 +163,74 @@ def document_data(doc: Document, folder: Path) -> dict:
             "sections": [data.section(s) for s in doc.sections]}
 
 
-def typeset(doc: Document) -> bytes:
-    """The PDF's bytes; PdfError with Typst's message when it cannot be made."""
-    import typst
-    with tempfile.TemporaryDirectory(prefix="vvroll-pdf-") as tmp:
-        folder = Path(tmp)
-        data = document_data(doc, folder)
+class Typesetting:
+    """A PDF typeset beside the caller: the Document's data and figure files are written at once (in the
+    calling thread: nothing of the Document is read after), then Typst compiles in a thread of its own
+    (it releases the GIL), so e.g. the HTML is rendered meanwhile; :meth:`result` waits for the bytes.
+    A PdfError (or ImportError: no Typst) is raised by result(), never by the constructor."""
+
+    def __init__(self, doc: Document):
+        self._opened = [s.css != "appendix" for s in doc.sections]
+        self._pdf, self._error, self._thread = None, None, None
+        self._tmp = tempfile.TemporaryDirectory(prefix="vvroll-pdf-")
+        folder = Path(self._tmp.name)
+        try:
+            data = document_data(doc, folder)
+        except PdfError as exc:
+            self._error = exc
+            self._tmp.cleanup()
+            return
         (folder / "document.json").write_text(json.dumps(data, ensure_ascii=False), encoding="utf-8")
         (folder / "main.typ").write_bytes(TEMPLATE.read_bytes())
+        # not a daemon: on Ctrl-C the process waits for Typst (~1 s) and its temporary folder is removed
+        self._thread = threading.Thread(target=self._compile, args=(folder,), name="vvroll-typst")
+        self._thread.start()
+
+    def _compile(self, folder: Path) -> None:
         try:
-            pdf = typst.compile(str(folder / "main.typ"), root=str(folder), font_paths=font_paths(),
-                                ignore_system_fonts=True, pdf_tags=False)
-        except typst.TypstError as exc:
-            raise PdfError(f"Typst could not typeset the PDF: {_one_line(exc)}") from None
-    return open_outline(pdf, [s.css != "appendix" for s in doc.sections])
+            self._pdf = _compile(folder)
+        except BaseException as exc:  # PdfError, ImportError: raised again by result()
+            self._error = exc
+        finally:
+            self._tmp.cleanup()
+
+    def result(self) -> bytes:
+        """The PDF's bytes (PdfError with Typst's message when it could not be made)."""
+        if self._thread is not None:
+            self._thread.join()
+        if self._error is not None:
+            raise self._error
+        return open_outline(self._pdf, self._opened)
+
+
+def _compile(folder: Path) -> bytes:
+    import typst
+    try:
+        return typst.compile(str(folder / "main.typ"), root=str(folder), font_paths=font_paths(),
+                             ignore_system_fonts=True, pdf_tags=False)
+    except typst.TypstError as exc:
+        raise PdfError(f"Typst could not typeset the PDF: {_one_line(exc)}") from None
+
+
+def typeset(doc: Document) -> bytes:
+    """The PDF's bytes; PdfError with Typst's message when it cannot be made."""
+    return Typesetting(doc).result()
+
+
+def warm_up() -> None:
+    """Typeset one line in the template's fonts: a process's first typesetting pays Typst's start (its
+    library, the fonts: ~0.3 s CPU, ~0.45 s wall), which the report's PDF then does not (e.g. while the
+    figures are drawn). The report's bytes are the same with or without it (tested). ImportError without
+    Typst; a failure here is left for the report's own typesetting to say."""
+    import typst
+    with tempfile.TemporaryDirectory(prefix="vvroll-pdf-") as tmp:
+        main = Path(tmp) / "main.typ"
+        main.write_text('#set text(font: "DejaVu Sans")\nwarm *up* #text(font: "DejaVu Sans Mono")[1.0]\n',
+                        encoding="utf-8")
+        try:
+            typst.compile(str(main), root=tmp, font_paths=font_paths(), ignore_system_fonts=True, pdf_tags=False)
+        except typst.TypstError:
+            pass
 
 
 def _one_line(exc) -> str:

@@ -36,30 +36,36 @@ def render_html(doc: Document) -> str:
 
 
 def prepare_pdf() -> None:
-    """Import what the PDF uses (Typst's bindings), e.g. while the figures are drawn."""
+    """Start what the PDF uses (Typst's bindings, its library and fonts: reports.pdf.warm_up), e.g. while the
+    figures are drawn: ~0.3 s CPU off the PDF's start."""
     try:
-        import typst  # noqa: F401
+        typst_pdf.warm_up()
     except ImportError:
         pass
 
 
 def render_document(doc: Document, out_dir: Path, stem: str = "report", workers: int = 1, pdf: bool = True,
                     progress=None) -> tuple[Path, Path | None]:
-    """Write <stem>.html, then <stem>.pdf (same content; no PDF if ``pdf`` is False) into out_dir; return
-    their paths. The PDF None, the reason on stderr, when Typst cannot make it (the HTML is written
-    first and kept). ``workers``: accepted for the callers' sake; Typst typesets in this process.
-    ``progress``: called with a line as the HTML and the PDF start, or None."""
+    """Write <stem>.html and <stem>.pdf (same content; no PDF if ``pdf`` is False) into out_dir; return
+    their paths. The PDF is typeset by Typst in a thread while the HTML is rendered (reports.pdf.Typesetting);
+    the PDF None, the reason on stderr, when Typst cannot make it (the HTML is written and kept).
+    ``workers``: accepted for the callers' sake. ``progress``: called with a line as the work starts, or None."""
     say = progress or (lambda line: None)
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    say("writing the HTML")
     html_path = out_dir / f"{stem}.html"
-    html_path.write_text(render_html(doc), encoding="utf-8")
     if not pdf:
+        say("writing the HTML")
+        html_path.write_text(render_html(doc), encoding="utf-8")
         return html_path, None
-    say("typesetting the PDF")
+    say("typesetting the PDF, writing the HTML beside it")
+    typesetting = typst_pdf.Typesetting(doc)
+    html_path.write_text(render_html(doc), encoding="utf-8")
     try:
-        return html_path, typst_pdf.write_pdf(doc, out_dir / f"{stem}.pdf")
+        pdf_bytes = typesetting.result()
     except (typst_pdf.PdfError, ImportError) as exc:
         print(f"report: PDF not written ({exc}); {html_path.name} is written", file=sys.stderr)
         return html_path, None
+    pdf_path = out_dir / f"{stem}.pdf"
+    pdf_path.write_bytes(pdf_bytes)
+    return html_path, pdf_path

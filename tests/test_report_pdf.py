@@ -306,3 +306,53 @@ def test_a_heading_is_never_last_on_its_page_and_a_row_never_splits(tmp_path):
         holding = [k for k, text in enumerate(pages) if f"r{r} line " in text]
         assert len(holding) == 1, (r, holding)  # each row's 30 lines on one page
     assert len({k for r in range(4) for k, text in enumerate(pages) if f"r{r} line " in text}) >= 2
+
+
+def test_the_pdf_is_typeset_while_the_html_is_rendered_and_the_bytes_are_the_same(tmp_path, monkeypatch):
+    """render_document: Typst compiles in a thread (reports.pdf.Typesetting) while the HTML is rendered; the
+    PDF's bytes are typeset()'s, with or without Typst warmed up first (reports.pdf.warm_up)."""
+    import threading
+
+    from reports import render
+    doc = _document()
+    alone = pdf.typeset(_document())
+    seen = {}
+    real_compile, real_html = pdf._compile, render.render_html
+    started, html_done = threading.Event(), threading.Event()
+
+    def compile_(folder):
+        seen["compile_thread"] = threading.current_thread() is not threading.main_thread()
+        started.set()
+        html_done.wait(30)  # typesets only once the HTML is rendered: the two overlap
+        seen["html_first"] = html_done.is_set()
+        return real_compile(folder)
+
+    def html(d):
+        assert started.wait(30)  # the PDF's compile has started before the HTML is rendered
+        out = real_html(d)
+        html_done.set()
+        return out
+    monkeypatch.setattr(pdf, "_compile", compile_)
+    monkeypatch.setattr(render, "render_html", html)
+    out_html, out_pdf = render.render_document(doc, tmp_path / "r")
+    assert seen == {"compile_thread": True, "html_first": True}
+    assert out_pdf.read_bytes() == alone and out_html.read_text(encoding="utf-8") == real_html(_document())
+    monkeypatch.undo()
+    pdf.warm_up()
+    assert pdf.typeset(_document()) == alone
+
+
+def test_typst_missing_or_failing_in_the_thread_is_said_once_and_the_html_kept(tmp_path, monkeypatch, capsys):
+    from reports.render import render_document
+
+    folders = []
+
+    def no_typst(folder):
+        folders.append(folder)
+        raise ImportError("No module named 'typst'")
+    monkeypatch.setattr(pdf, "_compile", no_typst)
+    html, path = render_document(_document(), tmp_path / "r")
+    assert path is None and html.exists()
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == ["report: PDF not written (No module named 'typst'); report.html is written"]
+    assert len(folders) == 1 and folders[0].name.startswith("vvroll-pdf-") and not folders[0].exists()  # removed
