@@ -306,6 +306,33 @@ def _drawn_signals(panels: list[Panel], table: str = "history") -> list[tuple[st
     return [(table, p.signal[0]) for p in panels]
 
 
+EPS_PANELS = ((Panel(r"$\epsilon_P$ (rad/s)", ("eps_p", r"$\epsilon_P$")), "ε_P", "rad/s"),
+              (Panel(r"$\epsilon_\alpha$ (deg)", ("eps_alpha", r"$\epsilon_\alpha$"), scale=DEG), "ε_α", "deg"),
+              (Panel(r"$\epsilon_\beta$ (deg)", ("eps_beta", r"$\epsilon_\beta$"), scale=DEG), "ε_β", "deg"))
+EPS_ZERO, EPS_ZERO_TEXT = 1e-9, "1e-9"  # |ε| at most this (rad/s, rad) on every run: no relaxation (round-off ~1e-28)
+
+
+def eps_panels(series) -> tuple[list[Panel], str]:
+    """The LP relaxation's panels to draw and the caption's words for those left out: a reference's ε that is
+    numerically zero on every run (|ε| <= EPS_ZERO; its panel showed round-off of ~1e-30 magnified to full height,
+    its offset text over the legend) is named with its largest |ε| instead. At least one panel is drawn; a column
+    with no value on any run (a law without the LP) is drawn as before (empty)."""
+    drawn, quiet = [], []
+    for panel, name, unit in EPS_PANELS:
+        values = [np.abs(s.df[panel.signal[0]].to_numpy(dtype=float)) for s in series if panel.signal[0] in s.df]
+        finite = np.concatenate([v[np.isfinite(v)] for v in values]) if values else np.empty(0)
+        if finite.size and float(finite.max()) <= EPS_ZERO:
+            quiet.append((panel, f"{name} (largest {float(finite.max()) * panel.scale:.2g} {unit})"))
+        else:
+            drawn.append(panel)
+    if not drawn:
+        drawn.append(quiet.pop(0)[0])
+    if not quiet:
+        return drawn, ""
+    return drawn, (f" Not drawn, zero on every run (|ε| ≤ {EPS_ZERO_TEXT} rad or rad/s: no relaxation beyond the "
+                   f"solver's round-off): {', '.join(text for _, text in quiet)}.")
+
+
 def scenario_figures(runs: list[dict], by_case: bool) -> list[document.Figure]:
     """The figures of one scenario's runs (one or several configurations, one or two plants), each with
     the signals it draws and its verdict mark (reports.marks); the key ones (the manoeuvre's own figures)
@@ -341,11 +368,9 @@ def scenario_figures(runs: list[dict], by_case: bool) -> list[document.Figure]:
         fig = plots.overlay(series, panels, f"{name}: judged targets", reuse=True)
         out.append(_figure(fig, "Judged targets on signals not drawn above (holds of the channels not commanded): "
                            "the bands the criteria judged.", _drawn_signals(panels)))
-    eps = [Panel(r"$\epsilon_P$ (rad/s)", ("eps_p", r"$\epsilon_P$")),
-           Panel(r"$\epsilon_\alpha$ (deg)", ("eps_alpha", r"$\epsilon_\alpha$"), scale=DEG),
-           Panel(r"$\epsilon_\beta$ (deg)", ("eps_beta", r"$\epsilon_\beta$"), scale=DEG)]
+    eps, quiet = eps_panels(series)
     fig = plots.overlay(series, eps, f"{name}: LP relaxation", reuse=True)
-    out.append(_figure(fig, "LP relaxation ε of the three references (0 where the limiter is inactive).",
+    out.append(_figure(fig, "LP relaxation ε of the three references (0 where the limiter is inactive)." + quiet,
                        _drawn_signals(eps)))
     with_modes = [r for r in flown if not r["modes"].empty]
     if with_modes:

@@ -226,6 +226,29 @@ def test_a_comparisons_plant_differences_are_one_figure_each_configuration_in_it
     assert figures.plant_difference([r for r in runs if r["plant"] == "truth"], "base") is None
 
 
+def test_an_lp_relaxation_that_is_round_off_on_every_run_is_named_with_its_largest_value_not_drawn():
+    """ε of ~1e-30 (the solver's round-off) filled its panel as if the LP relaxed that reference, its offset text
+    over the legend: such a channel is left out and named with its largest |ε| in its unit; a relaxed channel, one
+    relaxed on any run, and one no run has (a law without the LP) are drawn; at least one panel always is."""
+    from reports import figures
+    t = np.arange(101) * 0.01
+    noise = 1e-30 * np.sin(50 * t)
+
+    def series(**cols):
+        df = pd.DataFrame({"t_s": t, "eps_p": noise, "eps_alpha": noise, "eps_beta": noise, **cols})
+        return plots.Series(df, "truth", "truth", "tab:blue", "-", "o")
+    drawn, words = figures.eps_panels([series(eps_alpha=0.02 * np.exp(-t)), series(eps_beta=np.full_like(t, np.nan))])
+    assert [p.signal[0] for p in drawn] == ["eps_alpha"]
+    assert "ε_P (largest 1e-30 rad/s)" in words and "ε_β (largest 5.7e-29 deg)" in words and "1e-9" in words
+    drawn, words = figures.eps_panels([series(eps_beta=np.where(t > 0.5, 2e-9, 0.0)), series()])  # relaxed on one run
+    assert [p.signal[0] for p in drawn] == ["eps_beta"] and "ε_α" in words and "ε_P" in words
+    drawn, words = figures.eps_panels([series(eps_p=np.zeros_like(t), eps_alpha=np.zeros_like(t), eps_beta=np.zeros_like(t))])
+    assert [p.signal[0] for p in drawn] == ["eps_p"] and "ε_α (largest 0 deg), ε_β (largest 0 deg)" in words
+    nan = np.full_like(t, np.nan)
+    drawn, words = figures.eps_panels([series(eps_p=nan, eps_alpha=nan, eps_beta=nan)])
+    assert len(drawn) == 3 and words == ""
+
+
 def test_the_margins_figure_s_axis_labels_stay_beside_their_own_panels_inside_the_figure():
     """validate's half-width margins figure: each y label (one line, taller than its 0.8-in panel) ran into the
     next panel's and "multi-loop disk gain margin (dB)" was cut at the figure's left edge."""
