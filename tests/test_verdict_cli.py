@@ -111,7 +111,10 @@ def test_validate_strict_exit_codes(verdict, gating, strict, rc, monkeypatch, tm
         assert ("exit 0 without --strict" in last) != strict
     else:
         assert last.startswith("overall: PASS - every gating verdict passes in ")
-        assert ("findings" in last) == (verdict == "FAIL")  # a non-gating FAIL: counted as a finding
+        # a non-gating FAIL: a finding (the ablation's: expected by it), counted as the report counts them
+        assert last.endswith("; 126 verdicts PASS; not gating: 0 findings (FIND), 0 info (INFO), 0 not evaluated (N/A)"
+                             if verdict == "PASS" else "; 84 verdicts PASS; not gating: 40 findings (FIND), 2 expected "
+                             "by the limiter ablation (EXPT), 0 info (INFO), 0 not evaluated (N/A)"), last
 
 
 def test_validate_prints_one_line_per_run_then_the_summary(monkeypatch, tmp_path, capsys):

@@ -58,18 +58,24 @@ def test_the_terminal_and_the_report_count_every_kind_of_every_run_alike(roll_an
     assert report[ROLL + vk.ABLATION_SUFFIX][vk.EXPECTED] >= 1
 
 
-def test_the_overall_lines_count_alike(roll_and_ablation, capsys):
-    """The numbers of findings and expected FAILs in the terminal's overall line and the report's."""
+def test_the_overall_lines_count_alike(roll_and_ablation):
+    """The terminal's overall line and the report's give the same numbers: PASS, findings, expected, info,
+    not evaluated."""
+    import re
+
     from harness.cli.printing import overall_line
     results = list(roll_and_ablation.values())
-    kinds = [k for r in results for _, k in validate.verdicts_of(r)]
-    line = overall_line([], len(results), [], False, "", "", kinds.count(vk.FINDING), kinds.count(vk.EXPECTED))
+    counts = collections.Counter(k for r in results for _, k in validate.verdicts_of(r))
+    line = overall_line([], len(results), [], False, "", "", counts)
     doc = build_document([load_run(r.out_dir) for r in results], "TEST", workers=1)
     banner = doc.banner[0].headline
-    assert f"{kinds.count(vk.FINDING)} findings (FIND" in line and f"{kinds.count(vk.FINDING)} findings, " in banner
-    n = kinds.count(vk.EXPECTED)
-    assert f"{n} expected by the limiter ablation" in line and f"{n} expected by the ablation" in banner
-    assert f"{kinds.count(vk.PASS)} verdicts PASS" in banner
+
+    def numbers(text, words):
+        return [int(re.search(rf"(\d+) {w}", text).group(1)) if re.search(rf"(\d+) {w}", text) else 0 for w in words]
+    words = ("verdicts PASS", "findings", "expected by the", "info", "not evaluated")
+    assert numbers(line, words) == numbers(banner, words) == \
+        [counts[vk.PASS], counts[vk.FINDING], counts[vk.EXPECTED], counts[vk.INFO], counts[vk.NOT_EVALUATED]]
+    assert counts[vk.EXPECTED] == 2 and counts[vk.PASS] > 50
 
 
 def test_the_ablation_gates_on_its_claim_its_rate_fails_expected_its_margins_findings(roll_and_ablation):

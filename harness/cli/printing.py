@@ -151,10 +151,11 @@ def summary_table(cells: dict, plants) -> list[str]:
 
 
 def overall_line(gating: list, runs: int, lost: list, interrupted: bool, where: str, note: str = "",
-                 findings: int = 0, expected: int = 0) -> str:
+                 counts: dict | None = None) -> str:
     """The last line of `fly` and `validate`: PASS, FAIL or INCOMPLETE, and why (printed on stdout).
     gating: the gating FAILs; lost: the runs that did not complete ("label on plant: status");
-    note: what a FAIL does to the exit status, e.g. "(exit 0 without --strict)"."""
+    note: what a FAIL does to the exit status, e.g. "(exit 0 without --strict)"; counts: {kind: n} of every
+    verdict (harness.verdict_kinds; validate), said as the report's overall line says them."""
     if interrupted:
         return f"overall: INCOMPLETE (interrupted) - {runs} run(s) finished {where}"
     if gating or lost:
@@ -163,10 +164,19 @@ def overall_line(gating: list, runs: int, lost: list, interrupted: bool, where: 
             why.append(f"{len(gating)} gating verdict(s) FAILED: {', '.join(sorted({c.claim_id for c in gating}))}")
         if lost:
             why.append(f"{len(lost)} run(s) did not complete: {', '.join(lost)}")
-        return f"overall: {_paint('FAIL', sys.stdout)} - {'; '.join(why)} {where}" + (f" {note}" if note else "")
-    extra = (f"; {findings} findings (FIND: not gating)" if findings else "") + \
-        (f"; {expected} expected by the limiter ablation (EXPT: what the removed limiter guards)" if expected else "")
-    return f"overall: {_paint('PASS', sys.stdout)} - every gating verdict passes in {runs} run(s) {where}{extra}"
+        return f"overall: {_paint('FAIL', sys.stdout)} - {'; '.join(why)} {where}" + (f" {note}" if note else "") + \
+            (f"; {counts_line(counts)}" if counts else "")
+    return f"overall: {_paint('PASS', sys.stdout)} - every gating verdict passes in {runs} run(s) {where}" + \
+        (f"; {counts_line(counts)}" if counts else "")
+
+
+def counts_line(counts: dict) -> str:
+    """"1463 verdicts PASS; not gating: 242 findings (FIND), 4 expected by the limiter ablation (EXPT), 37 info
+    (INFO), 60 not evaluated (N/A)": the numbers the report's overall line gives for the same runs."""
+    n = {k: counts.get(k, 0) for k in vk.KINDS}
+    return (f"{n[vk.PASS]} verdicts PASS; not gating: {n[vk.FINDING]} findings (FIND), "
+            + (f"{n[vk.EXPECTED]} expected by the limiter ablation (EXPT), " if n[vk.EXPECTED] else "")
+            + f"{n[vk.INFO]} info (INFO), {n[vk.NOT_EVALUATED]} not evaluated (N/A)")
 
 
 def report_progress(t0: float):

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import collections
 import json
 import sys
 import time
@@ -162,7 +163,7 @@ def verdicts_of(r) -> list:
 
 def _validate(args, out: Path, jobs) -> int:
     from harness.execute import run_jobs
-    from harness.verdict_kinds import EXPECTED, FAIL, FINDING
+    from harness.verdict_kinds import FAIL
     from harness.progress import ValidateProgress
     _claim_folders(jobs, out, args.force)
     print(f"validating: {len(jobs)} runs into {out}/runs with {args.workers} worker processes "
@@ -207,9 +208,9 @@ def _validate(args, out: Path, jobs) -> int:
         print(f"error: {r.scenario} on {r.plant}: {r.message}", file=sys.stderr)
     _print_summary(jobs, results, verdicts)
     lost = [f"{r.label or r.scenario} on {r.plant}: {r.status}" for r in results if r.status != "completed"]
-    kinds = [kind for r in results for _, kind in verdicts(r)]
+    counts = collections.Counter(kind for r in results for _, kind in verdicts(r))
     print(overall_line(gating, len(results), lost, outcome.interrupted, GATING_WORDS,
-                       "" if args.strict else "(exit 0 without --strict)", kinds.count(FINDING), kinds.count(EXPECTED)))
+                       "" if args.strict else "(exit 0 without --strict)", counts))
     if outcome.interrupted:
         return 130
     return 1 if errors or (args.strict and gating) else 0
