@@ -254,8 +254,8 @@ def _print_summary(jobs, results, verdicts) -> None:
     for j in jobs:
         r = by_dir.get(str(j.out_dir))
         cells[(j.scenario.label or j.scenario.name, j.plant)] = summary_cell(r, verdicts(r) if r else [])
-    print("\nsummary (FAIL n: gating FAILs; findings never gate; no gate: beyond the paper, findings only; "
-          "every verdict: --verbose or the report):")
+    print("\nsummary (FAIL n: gating FAILs; findings never gate; expected: the limiter ablation's FAILs of what the "
+          "removed limiter guards; no gate: beyond the paper, findings only; every verdict: --verbose or the report):")
     for line in summary_table(cells, list(dict.fromkeys(j.plant for j in jobs))):
         print(f"  {line}")
 
