@@ -3,7 +3,10 @@ which ``harness.run.run_scenario`` turns into status "interrupted" with the rows
 metrics.json and run.json written.
 
 While a run writes its end status (:func:`deferred`), a further signal is held back and raised
-when the block ends, so a second Ctrl-C cannot leave run.json at "running".
+when the block ends, so a second Ctrl-C cannot leave run.json at "running". Inside
+:func:`ending_once` (a run) only the first signal is raised: from the moment it is raised, later
+ones are held back until the block ends, so the run's own handling of the first (keeping its rows,
+writing its end status) cannot itself be cut short, wherever the first one landed.
 """
 
 from __future__ import annotations
@@ -15,7 +18,7 @@ import sys
 import threading
 
 HANDLED = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
-_state = {"defer": 0, "pending": None, "received": None}
+_state = {"defer": 0, "pending": None, "received": None, "once": 0, "raised": False}
 
 
 class Interrupted(KeyboardInterrupt):
@@ -25,9 +28,15 @@ class Interrupted(KeyboardInterrupt):
 def _handler(signum, frame):
     name = signal.Signals(signum).name
     _state["received"] = name
-    if _state["defer"]:
+    if _state["defer"] or (_state["raised"] and _state["once"]):
         _state["pending"] = _state["pending"] or name
         return
+    _raise(name)
+
+
+def _raise(name: str):
+    if _state["once"]:
+        _state["raised"] = True  # set before the raise: no later signal can interrupt what handles this one
     raise Interrupted(name)
 
 
@@ -36,6 +45,7 @@ def _unraisable(unraisable) -> None:
     weakref callback) would be printed as "Exception ignored" and lost: deliver it again from a
     helper thread, so the main thread raises it at its next safe point. Anything else: Python's hook."""
     if isinstance(unraisable.exc_value, Interrupted):
+        _state["raised"] = False  # it never reached the run: the one delivered again is the first
         sig = signal.Signals[str(unraisable.exc_value)]
         timer = threading.Timer(0.01, os.kill, (os.getpid(), sig))
         timer.daemon = True  # a command that ends first has nothing left to interrupt
@@ -58,15 +68,45 @@ def install() -> None:
 
 @contextlib.contextmanager
 def deferred():
-    """Hold back handled signals for the duration of the block; raise the first one after it."""
+    """Hold back handled signals for the duration of the block; raise the first one after it (unless
+    the block ends with a KeyboardInterrupt already: that one stands for it)."""
     _state["defer"] += 1
     try:
         yield
+    except KeyboardInterrupt:
+        _state["pending"] = None
+        raise
     finally:
         _state["defer"] -= 1
-    if not _state["defer"] and _state["pending"]:
+    if not _state["defer"] and not (_state["raised"] and _state["once"]) and _state["pending"]:
         name, _state["pending"] = _state["pending"], None
-        raise Interrupted(name)
+        _raise(name)
+
+
+@contextlib.contextmanager
+def ending_once():
+    """A run: the first handled signal is raised where it lands (or when the :func:`deferred` block it
+    landed in ends); from then on until this block ends, further signals are held back (and dropped at
+    its end: the first one's KeyboardInterrupt is on its way). Python's own SIGINT handler, if it is the
+    one in place (an API call: no :func:`install`), is replaced by vvroll's for the block, so a Ctrl-C
+    is held back where a run must not be cut (main thread only; restored after). Not nested."""
+    previous = None
+    if threading.current_thread() is threading.main_thread() \
+            and signal.getsignal(signal.SIGINT) is signal.default_int_handler:
+        previous = signal.signal(signal.SIGINT, _handler)
+    _state["raised"], _state["pending"] = False, None
+    _state["once"] = 1
+    try:
+        yield
+    finally:  # each store in a finally of its own: a signal raised before one (at most one: it latches) skips none
+        try:
+            _state["once"] = 0
+        finally:
+            try:
+                if previous is not None:
+                    signal.signal(signal.SIGINT, previous)
+            finally:
+                _state["raised"], _state["pending"] = False, None
 
 
 def in_chain(exc: BaseException) -> KeyboardInterrupt | None:

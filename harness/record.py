@@ -89,7 +89,14 @@ def _csv_text(value: str) -> str:
 class LiveTable:
     """Rows of one schema table as a run appends them: numeric columns in a float64 array, text
     columns in lists. ``append(numbers, texts)``: the numeric values in schema order (text columns
-    left out), then the text values in schema order."""
+    left out), then the text values in schema order.
+
+    A signal (KeyboardInterrupt) may land between any two bytecodes of a run (harness.interrupt), so
+    every change of the rows counted is one store, done last (its commit): ``_rows`` is the pair
+    (rows in ``num`` and the text lists, rows appended by :meth:`append_own` not yet converted); a
+    row appended is counted only once it is whole, and rows converted move from the second to the
+    first in one assignment. Interrupted anywhere, the table holds the rows committed before, each
+    once (tests/test_faults_write_path.py delivers a signal at every bytecode of this class)."""
 
     def __init__(self, table: schema.Table, capacity: int = 64):
         self.schema = table
@@ -99,16 +106,21 @@ class LiveTable:
         self.num_fmt = [table.columns[i].fmt for i in self.num_at]
         self._nines = np.array([f == "%.9g" for f in self.num_fmt])
         self.num = np.empty((max(int(capacity), 1), len(self.num_at)))
-        self.text: list[list[str]] = [[] for _ in self.text_at]
-        self.n = 0  # rows appended, the pending ones included
+        self.text: list[list[str]] = [[] for _ in self.text_at]  # may run past the rows counted: cut on use
+        self._rows: tuple[int, list] = (0, [])  # (rows converted, [(numbers, texts) appended by append_own])
         self.rounded = 0  # rows [0, rounded) hold the written values (round9)
-        self._pending: list = []  # the numeric values of the last rows appended by append_own, not yet in num
         fields = [""] * len(table.columns)
         for j, i in enumerate(self.num_at):
             fields[i] = self.num_fmt[j]
         for i in self.text_at:
             fields[i] = "%s"
         self._line = ",".join(fields) + "\n"
+
+    @property
+    def n(self) -> int:
+        """Rows appended, the pending ones included."""
+        done, pending = self._rows
+        return done + len(pending)
 
     def __len__(self) -> int:
         return self.n
@@ -118,59 +130,77 @@ class LiveTable:
             self.num = np.concatenate([self.num, np.empty((max(rows, 2 * len(self.num)) - len(self.num),
                                                            self.num.shape[1]))])
 
+    def _texts(self, done: int, rows) -> None:
+        """The text lists cut to ``done`` rows, then ``rows``' texts (lists of the texts of each row)."""
+        for j, column in enumerate(self.text):
+            del column[done:]
+            column.extend(texts[j] for texts in rows)
+
     def append(self, numbers, texts=()) -> None:
         """One row: the numeric values converted to float64 now (numpy's conversion; a value it cannot
         convert raises here, in the step that made it, and the row is not added)."""
         self._settle()
-        self._grow(self.n + 1)
-        self.num[self.n] = numbers
-        for column, value in zip(self.text, texts):
-            column.append(value)
-        self.n += 1
+        done = self._rows[0]
+        self._grow(done + 1)
+        self.num[done] = numbers
+        self._texts(done, (texts,))
+        self._rows = (done + 1, [])  # the commit
 
     def append_own(self, numbers, texts=()) -> None:
         """One row of numbers the harness computed itself (floats, ints, bools: the paper's law's step,
         the plant's state), kept as given and converted with the other pending rows at the next read
         (:meth:`_settle`): the same float64 values as :meth:`append`, one numpy conversion for all of
-        them (a 58-column history row: ~5 us a row appended one at a time, ~1.5 us pending; timeit)."""
-        self._pending.append(numbers)
-        for column, value in zip(self.text, texts):
-            column.append(value)
-        self.n += 1
+        them (a 58-column history row: ~5 us a row appended one at a time, ~1.5 us pending; timeit).
+        The row counts from the one list.append (its commit)."""
+        self._rows[1].append((numbers, texts))
 
     def _settle(self) -> None:
         """Move the pending rows into ``num``: one np.array of them when numpy reads them as numbers of
-        the table's width; else row by row as :meth:`append` converts them (raising as it does)."""
-        rows = self._pending
+        the table's width; else row by row as :meth:`append` converts them (raising as it does, the
+        table keeping the rows before the one it cannot convert)."""
+        done, rows = self._rows
         if not rows:
             return
-        start = self.n - len(rows)
-        self._grow(self.n)
+        stop = done + len(rows)
+        self._grow(stop)
         try:
-            block = np.array(rows)
+            block = np.array([numbers for numbers, _ in rows])
         except (TypeError, ValueError):
             block = None
         if block is not None and block.dtype.kind in "biuf" and block.shape == (len(rows), self.num.shape[1]):
-            self.num[start:self.n] = block
+            self.num[done:stop] = block
         else:
-            for i, row in enumerate(rows):
+            for i, (numbers, _) in enumerate(rows):
                 try:
-                    self.num[start + i] = row
+                    self.num[done + i] = numbers
                 except Exception:  # the table keeps the rows before it, as append leaves it
-                    self._pending = []
-                    self.n = start + i
-                    for column in self.text:
-                        del column[self.n:]
+                    self._texts(done, [texts for _, texts in rows[:i]])
+                    self._rows = (done + i, [])
                     raise
-        self._pending = []  # only now: a signal meanwhile leaves the rows pending, converted again next time
+        self._texts(done, [texts for _, texts in rows])
+        self._rows = (stop, [])  # the commit: a signal before it leaves the rows pending, converted again next time
+
+    def keep(self, rows: int) -> None:
+        """Only the first ``rows`` rows (a step a signal cut short: harness.run keeps its tables' steps
+        equal). Committed in one store, the rounding mark lowered first."""
+        done, pending = self._rows
+        if rows >= done + len(pending):
+            return
+        if rows >= done:
+            self._rows = (done, pending[:rows - done])
+        else:
+            self.rounded = min(self.rounded, rows)
+            self._rows = (rows, [])
 
     def round(self) -> None:
-        """Round the rows appended since the last call to what the file holds (round9)."""
+        """Round the rows appended since the last call to what the file holds (round9; rounding a
+        rounded value again gives it back, so a signal before the mark moves costs nothing)."""
         self._settle()
-        if self.rounded < self.n and self._nines.any():
-            block = self.num[self.rounded:self.n]
+        done = self._rows[0]
+        if self.rounded < done and self._nines.any():
+            block = self.num[self.rounded:done]
             block[:, self._nines] = round9(block[:, self._nines])
-        self.rounded = self.n
+        self.rounded = done
 
     def header(self) -> str:
         return ",".join(self.names) + "\n"
@@ -193,7 +223,7 @@ class LiveTable:
         i = self.names.index(name)
         self._settle()
         if i in self.text_at:
-            return np.array(self.text[self.text_at.index(i)], dtype=object)
+            return np.array(self.text[self.text_at.index(i)][:self.n], dtype=object)
         self.round()
         return self.num[:self.n, self.num_at.index(i)]
 
@@ -213,7 +243,8 @@ class LiveTable:
             col = num[:, j]
             data[self.names[i]] = col.astype(np.int64) if integral[j] else col.copy()
         for j, i in enumerate(self.text_at):
-            data[self.names[i]] = pd.array(self.text[j], dtype="str") if self.text[j] else []
+            texts = self.text[j][:self.n]
+            data[self.names[i]] = pd.array(texts, dtype="str") if texts else []
         return pd.DataFrame({name: data[name] for name in self.names})
 
 
@@ -230,7 +261,10 @@ class TextTable:
         return len(self.rows)
 
     def append(self, row: list[str]) -> None:
-        self.rows.append(row)
+        self.rows.append(row)  # one store: the commit
+
+    def keep(self, rows: int) -> None:
+        del self.rows[rows:]
 
     def header(self) -> str:
         return ",".join(self.names) + "\n"
@@ -295,6 +329,18 @@ class RunRecord:
     @property
     def label(self) -> str:
         return self.info.get("label") or self.scenario.get("name", "")
+
+    def keep_steps(self, dt_s: float) -> None:
+        """After a run that ended early (a signal, a crash), the rows of the steps whose history row was
+        appended, in every table: a step appends its modes, identification and timing rows first and its
+        history row last (harness.run), so a step cut short leaves at most one row too many in each."""
+        steps = len(self.history)
+        for table in (self.timing, self.identification):
+            if table is not None:
+                table.keep(steps)
+        t_last_s = (steps - 1) * dt_s + 0.5 * dt_s
+        modes_t_s = self.modes.column("t_s")
+        self.modes.keep(int(np.count_nonzero(modes_t_s <= t_last_s)))
 
     def tables(self) -> dict[str, LiveTable | TextTable | FrameTable]:
         return {name: t for name, t in (("history", self.history), ("modes", self.modes), ("timing", self.timing),

@@ -2,8 +2,9 @@
 
 A run is a plain function of a picklable :class:`harness.scenario.Scenario`. It fills one
 in-memory record (harness.record: columnar tables, schema in harness.schema and
-docs/data-dictionary.md), judged once (harness.judging) and written once (harness.writers):
-``fly_record`` keeps it in memory (campaign rows); ``run_scenario`` writes into its output folder:
+docs/data-dictionary.md), judged once (harness.judging) and written once (harness.writers; its end:
+harness.run_end): ``fly_record`` keeps it in memory (campaign rows); ``run_scenario`` writes into
+its output folder:
   history.csv   the time history, written as the run goes and flushed
                 every simulated second, so a crash or Ctrl-C keeps what was computed;
                 deterministic: same scenario, same bytes;
@@ -45,14 +46,14 @@ from controller.limiter import LimiterError
 from controller.prefilters import HandlingQualitiesModels
 from controller.protocol import PilotCommand
 from controller.settings import ControllerSettings
-from harness import criteria, ident_log, interrupt, judging, labels, laws, reuse, rundir, schema, writers
+from harness import ident_log, interrupt, judging, labels, laws, reuse, run_end, rundir, schema, writers
 from harness.laws import controller_settings  # noqa: F401  (harness.run.controller_settings, as before)
 from harness.record import RunRecord, live_record
+from harness.run_end import DT_S, RunResult  # harness.run.DT_S, harness.run.RunResult, as before
 from harness.run_identity import scenario_digest, versions  # harness.run.versions, as before
 from harness.scenario import Scenario
 from harness.threads import frozen_heap
 
-DT_S = 0.01
 FLUSH_EVERY_STEPS = 100  # one simulated second
 
 # the tables' columns (harness.schema holds their units, frames and meanings)
@@ -63,22 +64,6 @@ TIMING_COLUMNS = schema.TIMING.names
 MODES_EVERY_STEPS = 10  # frozen-time closed-loop analysis at 10 Hz
 MODES_COLUMNS = schema.MODES.names
 NO_MARGINS = (math.nan,) * len(MARGIN_COLUMNS)  # a modes row's margins when not computed
-
-
-@dataclass(frozen=True)
-class RunResult:
-    """status: "completed", "diverged", "interrupted" or "error" (a limiter failure or a crash; the
-    traceback of a crash is in run.json); message says what and when."""
-
-    scenario: str
-    plant: str
-    status: str
-    message: str
-    out_dir: str
-    claims: tuple
-    wall_s: float
-    criteria: tuple = ()
-    label: str = ""
 
 
 def _modes_row(law, law_name: str, settings: ControllerSettings, plant_derivatives, state,
@@ -184,10 +169,16 @@ def run_scenario(scenario: Scenario, plant_name: str, out_dir: str | Path, progr
     disk), the end status still goes to run.json when anything can be written, then OutputError."""
     out = Path(out_dir)
     lock = rundir.claim(out, force=force)
-    try:
-        return _fly(scenario, plant_name, out, progress, modes_every_steps, margins)
-    finally:
-        lock.close()
+    with interrupt.ending_once():  # the first signal ends the run; later ones wait for its end status
+        try:
+            return _fly(scenario, plant_name, out, progress, modes_every_steps, margins)
+        finally:
+            try:
+                with interrupt.deferred():
+                    lock.close()
+            except KeyboardInterrupt:  # the run's one signal, before the lock was released or after: released now
+                lock.close()
+                raise
 
 
 def fly_record(scenario: Scenario, plant_name: str, modes_every_steps: int = MODES_EVERY_STEPS,
@@ -210,24 +201,39 @@ def _fly(scenario: Scenario, plant_name: str, out: Path, progress, modes_every_s
     started = time.perf_counter()
     flight = _setup(scenario, plant_name, modes_every_steps, None, margins)
     record = flight.record
-    try:
-        rundir.write_atomic(out / "run.json", writers.info_json(record.info))
-    except OSError as exc:
-        raise rundir.OutputError(f"cannot write {rundir.describe_os_error(exc)}") from None
-    k, write_error = 0, None
-    writer = writers.FolderWriter(out, record)
-    try:
+    writer = ended = result = late = None
+    for _ in range(2):  # twice only if the one signal a run raises came before its first step or after its last
         try:
-            with frozen_heap():
-                k, write_error, status, message = _loop(flight, writer, progress)
-            if write_error is None:
-                writer.write()  # the rows since the last simulated second
-        finally:
-            writer.close()
-    except OSError as exc:  # flushing the last rows failed (full disk)
-        write_error = write_error or exc
-        status, message = "error", f"output not written at t={k * DT_S:.2f} s: {rundir.describe_os_error(exc)}"
-    return _finish(flight, out, status, message, write_error, started)
+            if ended is None:
+                try:
+                    rundir.write_atomic(out / "run.json", writers.info_json(record.info))
+                except OSError as exc:
+                    raise rundir.OutputError(f"cannot write {rundir.describe_os_error(exc)}") from None
+                writer = writers.FolderWriter(out, record)
+                with frozen_heap():
+                    ended = _loop(flight, writer, progress)  # a signal during the steps ends the loop itself
+            with interrupt.deferred():  # a signal from here on waits until the end status is written
+                if result is None:
+                    k, write_error, status, message = ended
+                    write_error, status, message = run_end.write_rest(writer, k, write_error, status, message)
+                    result = run_end.finish(flight, out, status, message, write_error, started)
+            break
+        except KeyboardInterrupt as exc:  # raised once per run (harness.interrupt.ending_once): nothing cuts this
+            if ended is None:  # before the first step (or in the loop's return): the rows so far are kept
+                k = len(record.history)
+                record.keep_steps(DT_S)
+                ended = (k, None, "interrupted", f"interrupted ({str(exc) or 'SIGINT'}) at t={k * DT_S:.2f} s")
+            elif result is None and ended[2] != "interrupted":  # after the last step: the run completed
+                late = exc
+            else:  # the interrupted run's end (finish raises it), or a signal held back until the end was written
+                raise
+        except BaseException:  # run.json or a table that cannot be created (OutputError), a full disk, SystemExit
+            if writer is not None:
+                writer.close()
+            raise
+    if late is not None:  # the run's end written, the signal raised now
+        raise late
+    return result
 
 
 def _loop(flight: _Flight, writer, progress):
@@ -286,6 +292,25 @@ def _loop(flight: _Flight, writer, progress):
                     hq, hq_by_harness = models, hq_by_harness + 1
             rel = step.reference_relaxed if step.reference_relaxed is not None else nan3
             lim = step.limiter if step.limiter is not None else laws.NO_LIMITER
+            # the step's rows, the history row last: a signal cuts a step short before it, or after every
+            # row of it (harness.record.RunRecord.keep_steps keeps the tables' steps equal)
+            modes_row = None
+            if frozen_time and k % modes_every_steps == 0:
+                modes_row = _modes_row(ctl, law_name, settings, derivatives_for(damage_state), measured, pilot,
+                                       flight.margins)
+            ident_row = None if ident is None else ident_log.row(t, step.identification,
+                                                                 derivatives_for(damage_state), _fmt)
+            if modes_row is not None:
+                modes.append(modes_row)
+            if ident_row is not None:
+                ident.append(ident_row)
+            tm = step.timings_ms
+            if rh_lq:
+                timing.append_own((t, tm["linearize"], tm["lq"], tm["limiter"], tm["lp_solve"], tm["identify"],
+                               tm["guard"], tm["total"]))
+            else:  # a stage the law does not time is empty; the whole step timed here when it does not say
+                tm = tm or {}
+                timing.append((t, *(tm.get(key, math.nan) for key in laws.STAGES), tm.get("total", step_ms)))
             (history.append_own if rh_lq else history.append)((
                 t, state.phi_stab_rad * deg, state.theta_stab_rad * deg, state.p_stab_rad_s,
                 state.q_stab_rad_s, state.r_stab_rad_s, state.alpha_stab_rad * deg,
@@ -304,20 +329,6 @@ def _loop(flight: _Flight, writer, progress):
                 measured.alpha_stab_rad * deg, measured.beta_rad * deg,
                 measured.theta_stab_rad * deg, measured.phi_stab_rad * deg,
                 m0 * deg, m1 * deg, m2 * deg), (lim.status,))
-            tm = step.timings_ms
-            if rh_lq:
-                timing.append_own((t, tm["linearize"], tm["lq"], tm["limiter"], tm["lp_solve"], tm["identify"],
-                               tm["guard"], tm["total"]))
-            else:  # a stage the law does not time is empty; the whole step timed here when it does not say
-                tm = tm or {}
-                timing.append((t, *(tm.get(key, math.nan) for key in laws.STAGES), tm.get("total", step_ms)))
-            if ident is not None:
-                ident.append(ident_log.row(t, step.identification, derivatives_for(damage_state), _fmt))
-            if frozen_time and k % modes_every_steps == 0:
-                row = _modes_row(ctl, law_name, settings, derivatives_for(damage_state), measured, pilot,
-                                 flight.margins)
-                if row is not None:
-                    modes.append(row)
             state = plant.step(step.command, DT_S)
             if (k + 1) % FLUSH_EVERY_STEPS == 0:
                 if writer is not None:
@@ -330,7 +341,7 @@ def _loop(flight: _Flight, writer, progress):
     except LimiterError as exc:
         status, message = "error", f"limiter error: {exc}"
     except KeyboardInterrupt as exc:
-        status, message = "interrupted", f"interrupted ({exc or 'SIGINT'}) at t={k * DT_S:.2f} s"
+        status, message = "interrupted", f"interrupted ({str(exc) or 'SIGINT'}) at t={k * DT_S:.2f} s"
     except Exception as exc:
         if (signal_exc := interrupt.in_chain(exc)) is not None:  # a signal inside a compiled call or a law
             status, message = "interrupted", f"interrupted ({str(signal_exc) or 'SIGINT'}) at t={k * DT_S:.2f} s"
@@ -343,51 +354,8 @@ def _loop(flight: _Flight, writer, progress):
         else:  # a crash in the law or a plant: keep the data, say where
             status, message = "error", f"crashed at t={k * DT_S:.2f} s: {type(exc).__name__}: {exc}"
             record.info["traceback"] = traceback.format_exc()
+    if status != "completed":  # a step cut short: its rows in no table
+        record.keep_steps(DT_S)
     if hq_models is not None:  # run.json: whose command models the HQ columns hold
         record.info["law"]["hq_models"] = "harness" if hq_by_harness else "law"
     return k, write_error, status, message
-
-
-def _finish(flight: _Flight, out: Path, status, message, write_error, started) -> RunResult:
-    """Judge the claims and criteria; write metrics.json, timing.json and the end status into run.json.
-    A signal arriving meanwhile waits until they are written (harness.interrupt.deferred)."""
-    scenario, plant_name, record = flight.scenario, flight.plant_name, flight.record
-    run_info = record.info
-    with interrupt.deferred():
-        run_info.update(status=status, message=message)
-        status_written = True
-        try:  # the end status first, in place if the disk is full
-            writers.write_status(out, run_info)
-        except OSError as exc:
-            write_error, status_written = write_error or exc, False
-        try:
-            judging.judge(record)
-        except Exception as exc:  # tables cut short by a write failure: no verdicts rather than a crash
-            if write_error is None:
-                raise
-            record.claims, record.criteria = [], []
-            record.summary = {"unreadable": f"{type(exc).__name__}: {exc}"}
-            record.summary["verdicts"] = criteria.verdict_counts([], [])
-        wall = time.perf_counter() - started
-        try:
-            rundir.write_atomic(out / "metrics.json", writers.metrics_json(record))
-            rundir.write_atomic(out / "timing.json", writers.timing_json(record.controller_ms, wall))
-        except OSError as exc:
-            write_error = write_error or exc
-        run_info.update(wall_s=wall)
-        if status_written:
-            try:
-                writers.write_status(out, run_info)
-            except OSError as exc:
-                write_error = write_error or exc
-    if write_error is not None:
-        where = "" if status_written else "; run.json still says running"
-        cause = rundir.describe_os_error(write_error)
-        said = message.endswith(cause)  # "output not written at t=...: <cause>": not said twice
-        raise rundir.OutputError(f"{scenario.name} on {plant_name}: {message}{where}"
-                                 + ("" if said else f"; cannot write {cause}"))
-    result = RunResult(scenario.name, plant_name, status, message, str(out), tuple(record.claims), wall,
-                       tuple(record.criteria), run_info["label"])
-    if status == "interrupted":
-        raise KeyboardInterrupt(message)
-    return result

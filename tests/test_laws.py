@@ -365,7 +365,7 @@ def test_a_misbehaving_law_ends_the_run_as_error(tmp_path, monkeypatch, mode, ex
     result = run_scenario(s, "truth", tmp_path / "run")
     assert result.status == "error" and expected in result.message, result.message
     h = metrics.read_history(tmp_path / "run")
-    rows = 31 if mode == "gains" else 30  # the analysis follows the step's row, which is kept
+    rows = 30  # the step at 0.30 s cut short (its analysis comes before its rows: harness.run) is in no table
     assert len(h) == rows and h.t_s.values[-1] == pytest.approx(0.01 * (rows - 1))  # every row before it kept
     info = json.loads((tmp_path / "run" / "run.json").read_text())
     assert info["status"] == "error" and "traceback" in info
