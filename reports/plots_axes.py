@@ -50,6 +50,8 @@ class ReportFigure(Figure):
             self._draw_token = None
 
 
+LABELS_BY_TEXT = True  # an axis label without text neither placed nor drawn (False: as matplotlib, for the tests)
+SHARED_LIMITS_ONCE = True  # reused_axes resets a shared x axis' limits once for its group (False: on every panel)
 KEEP_LAYOUTS = True  # a tick label's layout made for its box kept for its draw (False: laid out again, as matplotlib)
 
 
@@ -98,8 +100,9 @@ class _TicksOncePerDraw:
         ticks = self._update_ticks()
         tlb1, tlb2 = self._get_ticklabel_bboxes(ticks, renderer)
         draw_ticks_together(ticks, renderer)
-        self._update_label_position(renderer)
-        self.label.draw(renderer)
+        if self.label.get_text() or not LABELS_BY_TEXT:  # an empty label (a shared time axis' upper panels) draws
+            self._update_label_position(renderer)  # nothing: its place (the tick boxes, the spine's extent) unneeded
+            self.label.draw(renderer)
         self._update_offset_text_position(tlb1, tlb2)
         self.offsetText.set_text(self.major.formatter.get_offset())
         self.offsetText.draw(renderer)
@@ -289,7 +292,12 @@ def reused_axes(key: tuple, make) -> tuple[Figure, np.ndarray]:
         ax.ignore_existing_data_limits = True
         ax.set_prop_cycle(None)
         ax.set_ylim(0, 1, auto=True)
-        ax.set_xlim(0, 1, auto=True)  # shared ones: every panel's
+    done = set()
+    for ax in axes:  # a shared x axis' limits are its group's: set once, its other panels follow (as setting each did)
+        if ax not in done:
+            ax.set_xlim(0, 1, auto=True)
+            if SHARED_LIMITS_ONCE:
+                done.update(ax.get_shared_x_axes().get_siblings(ax))
     return fig, axes
 
 

@@ -170,6 +170,7 @@ def test_a_report_figure_computes_each_axis_ticks_once_per_draw_and_draws_matplo
     once = _drawn_twice(_figure(0.37))
     assert len(counts) == 4 and set(counts.values()) == {2}  # each draw computed its own ticks: nothing stale
     monkeypatch.setattr(plots_axes.ReportFigure, "ticks_once", False)
+    monkeypatch.setattr(plots_axes, "LABELS_BY_TEXT", False)  # matplotlib's own: the empty x label placed too
     counts.clear()
     every = _drawn_twice(_figure(0.37))
     assert set(counts.values()) == {6}
@@ -336,3 +337,35 @@ def test_a_reused_figure_sets_its_grid_once(monkeypatch):
         fig = plots.overlay(_series(0.1 * k), _panels(2), f"case {k}", reuse=True)
     assert calls == []  # the same figure again: its panels' grids kept, not set again for each figure
     assert all(t.gridline.get_visible() and t.gridline.get_alpha() == 0.3 for ax in fig.axes for t in ax.yaxis.majorTicks)
+
+
+def test_an_axis_label_without_text_is_not_placed_and_a_reused_figures_shared_time_axis_is_reset_once(monkeypatch):
+    """The upper panels of a shared time axis have an empty x label: placing it (the tick boxes, the spine's extent)
+    drew nothing; the same pixels without it. Emptying a reused figure resets the shared x limits once for the
+    group (each panel's reset was propagated to the others again): the same pixels as a new figure's (above)."""
+    from matplotlib.axes import Axes
+    from matplotlib.axis import XAxis, YAxis
+    placed = []
+    for cls in (XAxis, YAxis):
+        original = cls._update_label_position
+        monkeypatch.setattr(cls, "_update_label_position",
+                            lambda self, r, _o=original: (placed.append(self.label.get_text()), _o(self, r))[1])
+    fig = plots.overlay(_series(0.2), _panels(2), "case")
+    skipped = _pixels(fig, plots.AggCanvas)
+    assert len(fig.axes) == 3 and len(placed) == 4 and "" not in placed  # 3 y labels, the bottom x label
+    monkeypatch.setattr(plots_axes, "LABELS_BY_TEXT", False)
+    placed.clear()
+    every = _pixels(plots.overlay(_series(0.2), _panels(2), "case"), plots.AggCanvas)
+    assert len(placed) == 6 and placed.count("") == 2
+    assert skipped.shape == every.shape and int(np.abs(skipped.astype(int) - every).max()) == 0
+    plots._REUSED.clear()
+    plots.overlay(_series(0.0), _panels(2), "case 0", reuse=True)
+    resets = []
+    original = Axes.set_xlim
+    monkeypatch.setattr(Axes, "set_xlim", lambda self, *a, **k: (resets.append(id(self)), original(self, *a, **k))[1])
+    plots.overlay(_series(0.1), _panels(2), "case 1", reuse=True)
+    once = len(resets)
+    monkeypatch.setattr(plots_axes, "SHARED_LIMITS_ONCE", False)
+    resets.clear()
+    plots.overlay(_series(0.2), _panels(2), "case 2", reuse=True)
+    assert len(resets) - once == 2  # one shared group of three panels: reset once, not on each (the others follow)
