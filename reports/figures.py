@@ -142,8 +142,8 @@ def commanded_kind(df) -> str:
 
 def _initial(series, col) -> float:
     for s in series:
-        if col in s.df and len(s.df):
-            return float(s.df[col].values[0])
+        if s.has(col):
+            return float(s.col(col)[0])
     return 0.0
 
 

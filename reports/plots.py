@@ -60,6 +60,9 @@ def escape(text) -> str:
     return str(text).replace("$", r"\$")
 
 
+COLUMNS_KEPT = True  # a Series' column arrays taken from its DataFrame once (False: each time, for the tests)
+
+
 @dataclass(frozen=True)
 class Series:
     df: pd.DataFrame
@@ -69,6 +72,19 @@ class Series:
     ls: object
     marker: str
     mark_offset: int = 0
+    _columns: dict = field(default_factory=dict, init=False, compare=False, repr=False)  # col(): arrays taken from df
+
+    def col(self, name: str) -> np.ndarray:
+        """``df[name].values``, taken from the DataFrame once (a scenario's figures ask for t_s and each signal
+        several times; a DataFrame column lookup is ~50 µs)."""
+        got = self._columns.get(name) if COLUMNS_KEPT else None
+        if got is None:
+            got = self._columns[name] = self.df[name].values
+        return got
+
+    def has(self, name: str) -> bool:
+        """Whether ``df`` holds column ``name`` and at least one row."""
+        return (COLUMNS_KEPT and name in self._columns) or (name in self.df and len(self.df) > 0)
 
 
 def make_series(runs: list[dict], by_case: bool, table: str = "df") -> list[Series]:
@@ -114,10 +130,10 @@ class Panel:
 def failure_onsets(series: list[Series]) -> list[float]:
     times = set()
     for s in series:
-        if "failure_active" in s.df and len(s.df):
-            on = np.flatnonzero(s.df.failure_active.values > 0)
+        if s.has("failure_active"):
+            on = np.flatnonzero(s.col("failure_active") > 0)
             if len(on):
-                times.add(round(float(s.df.t_s.values[on[0]]), 4))
+                times.add(round(float(s.col("t_s")[on[0]]), 4))
     return sorted(times)
 
 
@@ -174,16 +190,16 @@ def _series_label(s: Series, series: list[Series], by_case: bool) -> str:
 def _draw_panel(ax, series: list[Series], panel: Panel, onsets: list[float], ref_colour: dict, by_case: bool):
     col, name = panel.signal
     for s in series:
-        if col not in s.df or s.df.empty:
+        if not s.has(col):
             continue
-        _line(ax, s.df.t_s.values, s.df[col].values * panel.scale, color=s.color, ls=s.ls, lw=1.1, marker=s.marker,
+        _line(ax, s.col("t_s"), s.col(col) * panel.scale, color=s.color, ls=s.ls, lw=1.1, marker=s.marker,
               ms=3.2, mfc="none", markevery=(s.mark_offset, MARK_EVERY), label=_series_label(s, series, by_case))
     for ccol, kind in panel.commands:
         drawn = []
         for s in series:
-            if ccol not in s.df or s.df.empty:
+            if not s.has(ccol):
                 continue
-            y = s.df[ccol].values * panel.scale
+            y = s.col(ccol) * panel.scale
             if any(len(d) == len(y) and np.allclose(d, y, atol=1e-9, equal_nan=True) for d in drawn):
                 continue  # the same command as a series already drawn: one legend entry
             style = dict(COMMAND_STYLE[kind])
@@ -192,7 +208,7 @@ def _draw_panel(ax, series: list[Series], panel: Panel, onsets: list[float], ref
                 label = "relaxed ref (dotted, trace colour)" if len(series) > 1 else kind
             else:
                 label = kind if not drawn or len(series) == 1 else f"{kind} ({escape(s.name)})"
-            line = _line(ax, s.df.t_s.values, y, label=label, **style)
+            line = _line(ax, s.col("t_s"), y, label=label, **style)
             if "color" in COMMAND_STYLE[kind]:  # drawn alike for every series: one legend entry, the kind's
                 line.set_gid(f"{LEGEND_GROUP}command:{kind}")
             drawn.append(y)
@@ -215,7 +231,7 @@ def _draw_panel(ax, series: list[Series], panel: Panel, onsets: list[float], ref
         elif ref.t0 is None and ref.t1 is None:
             _hline(ax, ref.y, label=escape(ref.label), **style)
         else:
-            t_end = max((float(s.df.t_s.values[-1]) for s in series if len(s.df)), default=1.0)
+            t_end = max((float(s.col("t_s")[-1]) for s in series if len(s.df)), default=1.0)
             t0 = ref.t0 if ref.t0 is not None else 0.0
             t1 = ref.t1 if ref.t1 is not None else t_end
             if plots_lines.FAST_REFS:  # one Line2D in data coordinates (hlines: a LineCollection of one segment)

@@ -369,3 +369,21 @@ def test_an_axis_label_without_text_is_not_placed_and_a_reused_figures_shared_ti
     resets.clear()
     plots.overlay(_series(0.2), _panels(2), "case 2", reuse=True)
     assert len(resets) - once == 2  # one shared group of three panels: reset once, not on each (the others follow)
+
+
+def test_a_series_takes_each_column_from_its_dataframe_once(monkeypatch):
+    """A scenario's figures draw one set of series: t_s and each signal were looked up in the DataFrame for each
+    panel, command and failure line (~50 µs each); the arrays are now taken once per series. The same pixels."""
+    looked = []
+    original = pd.DataFrame.__getitem__
+    monkeypatch.setattr(pd.DataFrame, "__getitem__", lambda self, key: (looked.append(key), original(self, key))[1])
+    series = _series(0.3)
+    first = _pixels(plots.overlay(series, _panels(1), "case"), plots.AggCanvas)
+    plots.overlay(series, _panels(2), "case")
+    assert looked.count("t_s") == 2 and looked.count("p_stab_rad_s") == 2  # once per series (two series)
+    monkeypatch.setattr(plots, "COLUMNS_KEPT", False)
+    looked.clear()
+    fresh = _series(0.3)
+    every = _pixels(plots.overlay(fresh, _panels(1), "case"), plots.AggCanvas)
+    assert looked.count("t_s") > 4
+    assert first.shape == every.shape and int(np.abs(first.astype(int) - every).max()) == 0
