@@ -42,14 +42,14 @@ class Tracer:
     from the final write are two places, and the loop's phase (:func:`key_of`). Places are matched by
     key, not by counting events: a garbage collection runs finalizers at moments that vary."""
 
-    def __init__(self, at: tuple | None = None, signum: int = signal.SIGINT):
-        self.at, self.signum = at, signum
+    def __init__(self, at: tuple | None = None, signum: int = signal.SIGINT, files: set[str] = FILES):
+        self.at, self.signum, self.files = at, signum, files
         self.armed = False
         self.keys: list[tuple] | None = [] if at is None else None
         self.delivered_at: tuple | None = None
 
     def _global(self, frame, event, arg):
-        if frame.f_code.co_filename in FILES:
+        if frame.f_code.co_filename in self.files:
             frame.f_trace_opcodes = True
             frame.f_trace_lines = False
             return self._local
@@ -59,9 +59,9 @@ class Tracer:
         if event != "opcode" or not self.armed:
             return self._local
         if self.keys is not None:
-            self.keys.append(key_of(frame))
+            self.keys.append(key_of(frame, self.files))
         elif frame.f_lasti == self.at[2] and frame.f_code.co_name == self.at[1] \
-                and Path(frame.f_code.co_filename).name == self.at[0] and key_of(frame) == self.at:
+                and Path(frame.f_code.co_filename).name == self.at[0] and key_of(frame, self.files) == self.at:
             self.delivered_at = self.at
             self.armed = False
             interrupt._handler(self.signum, frame)  # raises here unless held back, as Python's would
@@ -76,7 +76,7 @@ class Tracer:
         return False
 
 
-def key_of(frame) -> tuple:
+def key_of(frame, files: set[str] = FILES) -> tuple:
     """(file, function, offset, callers, phase): phase, in the loop, is how many steps' rows wait for
     the next flush, 0 (the flush's step), 1 or 2 (two or more); None outside the loop."""
     code = frame.f_code
@@ -84,7 +84,7 @@ def key_of(frame) -> tuple:
     phase = None
     f = frame
     while f is not None:
-        if f.f_code.co_filename in FILES:
+        if f.f_code.co_filename in files:
             if f is not frame:
                 callers.append(f.f_code.co_name)
             if f.f_code.co_name == "_loop" and phase is None:

@@ -39,7 +39,7 @@ import pandas as pd
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from harness import rundir
+from harness import interrupt, rundir
 
 TABLE = "rows.parquet"
 PARTS = "rows"
@@ -135,9 +135,21 @@ class RowStore:
         return out
 
     def append(self, row: dict) -> None:
-        self._buffer.append(self._flat(row))
-        if self._clock() - self._last_flush >= self.flush_every_s:
-            self.flush()
+        """Keep ``row`` (and write it when due). A signal meanwhile (harness.interrupt) waits until the row
+        is kept; one that came before that could take hold is raised after it is
+        (tests/test_faults_campaign_rows.py)."""
+        kept = False
+        try:
+            with interrupt.deferred():
+                self._buffer.append(self._flat(row))
+                kept = True
+                if self._clock() - self._last_flush >= self.flush_every_s:
+                    self.flush()
+        except KeyboardInterrupt:
+            if not kept:
+                with interrupt.deferred():
+                    self._buffer.append(self._flat(row))
+            raise
 
     def _write_part(self, table: pa.Table) -> Path:
         final = self.out_dir / PARTS / f"part-{self._next:06d}.parquet"
