@@ -131,6 +131,12 @@ def all_pass(row: dict) -> bool:
         any(cell is not None for cell in row["cells"].values())
 
 
+def folds(row: dict) -> bool:
+    """Whether a verdict row folds into its table's "PASS on every plant" line: it passes everywhere and is not
+    the limiter ablation's own claim (the evidence the ablation is there for: always a row of its own)."""
+    return all_pass(row) and row["claim"].get("claim_id") != vk.ABLATION_CLAIM
+
+
 def table_for(rows: list[dict], plants: list[str], caption: str, with_figure: bool, fold: bool = False) -> Table:
     """One row per (run, verdict): the measured value and verdict on each plant beside each other, the
     threshold, then what is judged and what happened (the verdict's note) in one text column. with_figure:
@@ -148,14 +154,14 @@ def table_for(rows: list[dict], plants: list[str], caption: str, with_figure: bo
     names = {}  # case label -> [id, ...]: the print's fold (values in the HTML)
     if fold:
         for row in rows:
-            if all_pass(row):
+            if folds(row):
                 c = row["claim"]
                 values = " | ".join(fmt(cell["value"]) if cell else "—" for cell in row["cells"].values())
                 unit = c.get("unit", "")
                 folded.setdefault(row["case"]["label"], []).append(
                     f"{c['claim_id']} {values}{'' if unit in ('', '-') else ' ' + unit}")
                 names.setdefault(row["case"]["label"], []).append(c["claim_id"])
-        rows = [row for row in rows if not all_pass(row)]
+        rows = [row for row in rows if not folds(row)]
     for row in rows:
         c = row["claim"]
         line = ([row["case"]["label"]] if several else []) + [c["claim_id"]] + \

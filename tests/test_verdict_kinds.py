@@ -125,3 +125,17 @@ def test_the_criteria_that_are_findings_by_their_own_rule_are_the_criteria_judge
              if vk.gates_when_gated(c.claim_id, c.figure, False, values) != c.gating]
     assert not wrong
     assert any(not c.gating for c in found) != gate_all
+
+
+def test_the_ablations_own_claim_is_a_row_of_its_own_never_folded(roll_and_ablation):
+    """The ablation's table shows limiter_matters (the gating evidence) as a row even though it passes; the
+    other passing claims fold into the "PASS on every plant" line."""
+    from reports import verdicts
+    runs = [load_run(r.out_dir) for r in roll_and_ablation.values()]
+    cases = [c for c in assign_cases(runs) if c["label"].endswith(vk.ABLATION_SUFFIX)]
+    table = verdicts.table_for(verdicts.rows_for(cases, ["truth"], "claims"), ["truth"], "claims", True, fold=True)
+    shown = [row[0] for row in table.rows]
+    assert vk.ABLATION_CLAIM in shown and "surface_rates_limited" in shown
+    assert table.rows[shown.index(vk.ABLATION_CLAIM)][3].text == "PASS"
+    folded = [c.text for row in table.rows for c in row if hasattr(c, "text") and "PASS on every plant" in c.text]
+    assert len(folded) == 1 and vk.ABLATION_CLAIM not in folded[0] and "bank_passes_-60_by_2.5s" in folded[0]
