@@ -11,10 +11,19 @@ only the rest, in its worker processes. A scenario whose drawing raised is simpl
 thread's (validate's run loop), and an exit does not wait for it. It imports the report's modules at
 its first scenario, after validate has forked its flying workers (a worker forked again after a death
 while the thread draws inherits only the forking thread; it never imports or draws a figure).
+
+Before its first figure the thread moves the process's heap (the harness's imports, JSBSim, CVXPY's
+problems, matplotlib, the first runs) out of the cyclic collector's sight (gc.freeze): each full
+collection the figures' garbage triggers then examines only what was made since (over validate's heap
+a full collection was 0.12-0.21 s, two or three of them while the runs flew, and 0.12 s more for the
+report's own gc.collect; ~0.02 s each frozen). The heap stays frozen for the report:
+reports.build.build_document gives it back (gc.unfreeze) after its figures; a caller that builds no
+report after :meth:`EarlyFigures.finish` calls gc.unfreeze itself if it goes on.
 """
 
 from __future__ import annotations
 
+import gc
 import queue
 import threading
 from dataclasses import dataclass, field
@@ -36,6 +45,7 @@ class EarlyFigures:
         self.drawn = Drawn()
         self._tasks: queue.Queue = queue.Queue()
         self._stop = threading.Event()
+        self._frozen = False  # the heap moved out of the collector's sight before the first figure
         self._thread = threading.Thread(target=self._serve, name="vvroll-early-figures", daemon=True)
         self._thread.start()
 
@@ -55,6 +65,9 @@ class EarlyFigures:
                 from reports.build import draw_scenario, load_run
                 runs = [self.drawn.runs[d] if d in self.drawn.runs else load_run(d) for d in dirs]
                 self.drawn.runs.update(zip(dirs, runs))
+                if not self._frozen:
+                    gc.freeze()  # no gc.collect() first: over this heap it costs ~0.1 s (module docstring)
+                    self._frozen = True
                 self.drawn.figures[name] = (tuple(dirs), draw_scenario(runs, self.plants))
             except Exception:  # noqa: BLE001 - the report draws it again and says what is wrong
                 self.drawn.figures.pop(name, None)

@@ -179,3 +179,20 @@ def test_each_extension_section_is_a_task_of_its_own_and_the_report_the_same(sho
     serial = [s.title for s in sorted(sections.extension_sections(runs), key=lambda s: s.order)]
     titles = [s.title for s in doc.sections]
     assert serial and titles[titles.index(serial[0]):][:len(serial)] == serial  # as one process builds them
+
+
+def test_the_early_thread_freezes_the_heap_before_its_first_figure_and_the_report_gives_it_back(short_runs):
+    """reports.early: the process's heap is out of the cyclic collector's sight (gc.freeze) while the early
+    figures are drawn (each full collection then skips it), and build_document gives it back after its figures."""
+    import gc
+
+    from reports.early import EarlyFigures
+    gc.unfreeze()
+    early = EarlyFigures(["truth", "jsbsim"])
+    early.scenario_done("alpha-pulse", [d for d in short_runs if d.parent.name == "alpha-pulse"])
+    drawn = early.finish(wait=True)
+    assert set(drawn.figures) == {"alpha-pulse"}
+    assert gc.get_freeze_count() > 10_000  # the imports, the runs: frozen before the first figure
+    runs = [drawn.runs[d] if d in drawn.runs else load_run(d) for d in short_runs]
+    build_document(runs, "TEST", workers=1, drawn=drawn.figures)
+    assert gc.get_freeze_count() == 0
