@@ -34,10 +34,11 @@ def _campaign(args) -> int:
     if target[0] == "list":
         if len(target) != 1:
             raise UserError("vvroll campaign list: takes no arguments")
-        for name in cspec.builtin_names():
-            c = cspec.resolve(name)
-            n = c.n_cases
-            print(f"{name:14s} {n:5d} runs  {c.description.splitlines()[0] if c.description else ''}")
+        from harness.cli.printing import listing_lines
+        rows = [(name, f"{cspec.resolve(name).n_cases} runs", cspec.resolve(name).description)
+                for name in cspec.builtin_names()]
+        for line in listing_lines(rows):
+            print(line)
         return 0
     if target[0] == "bench":
         try:

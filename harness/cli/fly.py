@@ -8,7 +8,7 @@ from pathlib import Path
 
 from harness import scenario as scen
 from harness.cli.args import UserError
-from harness.cli.printing import gating_failures_of, overall_line, print_claims, progress_line, say_failures
+from harness.cli.printing import gating_failures_of, listing_lines, overall_line, print_claims, progress_line, say_failures
 
 
 def _resolve(name: str) -> scen.Scenario:
@@ -100,9 +100,12 @@ def _failure_knowledge(text: str) -> tuple[str, float]:
 
 
 def cmd_list(args) -> int:
+    rows = []
     for name in scen.builtin_names():
         s = scen.resolve(name)
-        print(f"{name:26s} {s.duration_s:4.1f} s  {s.description.splitlines()[0] if s.description else ''}")
+        rows.append((name, f"{s.duration_s:.1f} s", s.description))
+    for line in listing_lines(rows):
+        print(line)
     return 0
 
 

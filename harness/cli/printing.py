@@ -24,6 +24,30 @@ MARK = {vk.PASS: "PASS", vk.FAIL: "FAIL", vk.FINDING: "FIND", vk.INFO: "INFO", v
         vk.NOT_EVALUATED: "N/A "}
 
 
+def listing_lines(rows, width: int | None = None) -> list[str]:
+    """`vvroll list` and `vvroll campaign list`: rows of (name, middle, description) as lines with
+    the names padded to the longest, so every description starts in one column; a description is
+    its words on one line, cut at a word to fit `width` (the terminal's, 120 when not a terminal)
+    with "..." where it was cut, never in the middle of a word without saying so."""
+    import shutil
+    if width is None:
+        width = shutil.get_terminal_size((120, 24)).columns
+    rows = list(rows)
+    name_w = max((len(r[0]) for r in rows), default=0)
+    mid_w = max((len(r[1]) for r in rows), default=0)
+    lines = []
+    for name, middle, description in rows:
+        head = f"{name:{name_w}s}  {middle:>{mid_w}s}  "
+        text = " ".join((description or "").split())
+        room = max(width - len(head), 20)
+        if len(text) > room:
+            cut = text[:room - 3]
+            cut = cut[:cut.rfind(" ")] if " " in cut else cut
+            text = cut.rstrip(" ,;:.") + "..."
+        lines.append((head + text).rstrip())
+    return lines
+
+
 def progress_line(plant, t, total):
     print(f"  [{plant}] t = {t:4.1f} / {total:.1f} s", file=sys.stderr, flush=True)
 
