@@ -95,7 +95,8 @@ def test_scenario_format_page_shows_every_key_the_loader_accepts():
         keys = accepted(*table)
         where = f"docs/scenario-format.md [{'.'.join(map(str, table))}]"
         assert set(shown) <= keys, f"{where}: the loader refuses {sorted(set(shown) - keys)}"
-        assert all(f"or {k} = " in text for k in keys - set(shown)), f"{where}: not shown {sorted(keys - set(shown))}"
+        assert all(f"or {k} = " in text or f"# {k} = " in text for k in keys - set(shown)), \
+            f"{where}: not shown {sorted(keys - set(shown))}"
     # open tables (any field of a dataclass, any channel): what the page shows is accepted, and its
     # comments name every choice
     for table, shown in ((("controller", "weights"), doc["controller"]["weights"]),
@@ -105,7 +106,22 @@ def test_scenario_format_page_shows_every_key_the_loader_accepts():
     for group in accepted("plant", "aero_scale") | (accepted("sensors") - {"delay_steps"}):
         assert re.search(rf"\b{group}\b", text), f"docs/scenario-format.md does not name {group}"
     fixed, limits = _accepted(load, minimal, ["criteria"], scen.ScenarioError).split(" or one of ")
-    assert set(doc["criteria"]) - set(limits.split(", ")) == set(fixed.split(", ")), "[criteria]"
+    commented = {k for k in fixed.split(", ") if f"# {k} = " in text}   # a key excluding others: roll_legs
+    assert (set(doc["criteria"]) - set(limits.split(", "))) | commented == set(fixed.split(", ")), "[criteria]"
+
+
+def test_scenario_format_page_example_loads_as_one_file(tmp_path):
+    """The page's blocks, pasted into one file, are a scenario that loads (they were refused: params
+    given to the built-in law, roll_legs beside target_bank_deg), judging the roll it commands."""
+    import tomllib
+    text = "\n".join(line[4:] for line in (DOCS / "scenario-format.md").read_text(encoding="utf-8").splitlines()
+                     if line.startswith("    "))
+    path = tmp_path / "my-roll.toml"
+    path.write_text(text, encoding="utf-8")
+    assert "controller" in tomllib.loads(text) and "atmosphere" in tomllib.loads(text)
+    s = scen.load(path)
+    assert s.name == "my-roll" and s.condition.mach == 0.7 and s.failures[0].surface == "rudder"
+    assert dict(s.criteria.values)["target_bank_deg"] == -72.0   # the roll the block commands: +72 -> -72 deg
 
 
 def test_campaign_format_page_shows_every_key_the_loader_accepts():
