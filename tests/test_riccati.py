@@ -105,8 +105,8 @@ def test_a_signal_during_a_kernel_call_stays_a_keyboard_interrupt():
     gc.disable()  # the handler must not land in a garbage-collector callback (hypothesis installs one)
     try:
         for trial in range(60):
-            signal.setitimer(signal.ITIMER_REAL, 0.0003 + 1e-5 * trial)
-            try:
+            try:  # the timer set inside: on a loaded machine it can fire before the next bytecode
+                signal.setitimer(signal.ITIMER_REAL, 0.0003 + 1e-5 * trial)
                 for _ in range(10 ** 6):
                     riccati.horizon(*args)
                     matrix_kernels.expm_checked(np.zeros((12, 12)))
