@@ -106,10 +106,10 @@ def test_ctrl_c_while_figures_are_drawn_ends_the_workers_at_once():
         raise KeyboardInterrupt
 
     previous = signal.signal(signal.SIGALRM, ctrl_c)
-    signal.setitimer(signal.ITIMER_REAL, 0.5)
     t0 = time.monotonic()
     try:
         with pytest.raises(KeyboardInterrupt):
+            signal.setitimer(signal.ITIMER_REAL, 0.5)  # inside: a timer firing before the with would end the session
             pool.run_ordered(_sleep, list(range(4)), None, workers=2)
     finally:
         signal.setitimer(signal.ITIMER_REAL, 0)
