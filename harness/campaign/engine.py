@@ -16,6 +16,7 @@ threads, so only the running task is lost; it comes back as an ``error`` row wit
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import os
 from concurrent.futures import CancelledError
@@ -172,6 +173,7 @@ class Engine:
         self.client = None
         self.cluster = None
         self.inflight: dict = {}
+        self._log_level: int | None = None
 
     def __enter__(self) -> "Engine":
         import dask
@@ -190,8 +192,15 @@ class Engine:
                 raise EngineError(f"--scheduler {self.scheduler}: no workers joined within "
                                   f"{WAIT_FOR_WORKERS_S:g} s (start `dask worker {self.scheduler}`)") from None
         else:
+            # silence_logs quiets distributed's own stream handlers only: its INFO records still reach
+            # the root logger, so under pytest every failed campaign test's "Captured log call" was ~30
+            # lines of scheduler and nanny chatter. The in-process scheduler's loggers at the same
+            # level for the engine's life (restored at exit)
+            log = logging.getLogger("distributed")
+            self._log_level = log.level
+            log.setLevel(logging.CRITICAL)
             with dask.config.set({"distributed.scheduler.allowed-failures": 0,
-                                  "distributed.worker.daemon": False}):
+                                  "distributed.worker.daemon": False}), self._restore_logs_if_raised():
                 self.cluster = LocalCluster(n_workers=self.workers, threads_per_worker=1, processes=True,
                                             host="127.0.0.1", scheduler_port=0, dashboard_address=":0",
                                             # CRITICAL: a worker's heartbeat racing the cluster's close logs an
@@ -202,10 +211,22 @@ class Engine:
                                             # worker's (no worker traceback): harness.campaign.worker_init
                                             preload=["harness.campaign.worker_init"])
                 self.client = Client(self.cluster)
-        self.client.run_on_scheduler(_no_retries)
-        self.client.register_plugin(_pin_plugin())
+        try:
+            self.client.run_on_scheduler(_no_retries)
+            self.client.register_plugin(_pin_plugin())
+        except BaseException:
+            self.__exit__()
+            raise
         Engine._live.add(self)
         return self
+
+    @contextlib.contextmanager
+    def _restore_logs_if_raised(self):
+        try:
+            yield
+        except BaseException:
+            self.__exit__()
+            raise
 
     def __exit__(self, *exc) -> None:
         Engine._live.discard(self)
@@ -214,6 +235,9 @@ class Engine:
             self.client.close()
         if self.cluster is not None:
             self.cluster.close()
+        if self._log_level is not None:
+            logging.getLogger("distributed").setLevel(self._log_level)
+            self._log_level = None
 
     def slots(self) -> int:
         return max(1, sum(self.client.nthreads().values()))
