@@ -147,3 +147,16 @@ def test_campaign_format_page_shows_every_key_the_loader_accepts():
     assert set(doc["grid"]["condition.altitude_ft"]) == accepted(minimal, "grid", "condition.altitude_ft")
     assert set(params["failures[0].fraction"]) == accepted(minimal, "dispersions", "parameters", "condition.mach")
     assert set(params["failures[0].t_s"]) == accepted(minimal, "dispersions", "parameters", "condition.bank_deg")
+
+
+def test_campaign_format_block_is_refused_as_one_file_as_the_page_says():
+    """docs/campaigns.md says its every-key block, pasted as is, is refused ([search] with samples and a
+    [grid]); without them, on one plant, it loads as a search."""
+    from harness.campaign import spec as cspec
+    (doc,) = [b for b in _indented_blocks(DOCS / "campaigns.md") if "base" in b]
+    with pytest.raises(cspec.CampaignError, match="not with \\[search\\]"):
+        cspec.from_dict(doc, "docs.toml")
+    doc = {k: v for k, v in doc.items() if k != "grid"}
+    doc["dispersions"] = {k: v for k, v in doc["dispersions"].items() if k != "samples"}
+    doc["plants"] = ["jsbsim"]
+    assert cspec.from_dict(doc, "docs.toml").name == "envelope"
