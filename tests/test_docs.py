@@ -160,3 +160,14 @@ def test_campaign_format_block_is_refused_as_one_file_as_the_page_says():
     doc["dispersions"] = {k: v for k, v in doc["dispersions"].items() if k != "samples"}
     doc["plants"] = ["jsbsim"]
     assert cspec.from_dict(doc, "docs.toml").name == "envelope"
+
+
+def test_bank_capture_90_example_quotes_its_own_dry_run(capsys):
+    """examples/bank-capture-90.toml's description quotes the bank its dry run prints (it said +70.3 deg,
+    the continuous-time value; the dry run of the 10-ms steps says +70.8)."""
+    from harness.cli import main
+    path = ROOT / "examples" / "bank-capture-90.toml"
+    assert main(["fly", str(path), "--dry-run"]) == 0
+    reached = re.search(r"reaches ([+-][0-9.]+ deg)", capsys.readouterr().out).group(1)
+    assert f"integrates to {reached} (`vvroll fly examples/bank-capture-90.toml --dry-run`" in \
+        path.read_text(encoding="utf-8").replace("\n", " ")
