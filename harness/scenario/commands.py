@@ -182,8 +182,12 @@ def describe(s, alpha_body_trim_deg: float, beta_trim_deg: float) -> list[str]:
     legs = preview_legs(s.roll_rate_rad_s, phi0, s.duration_s, s.criteria)
     for leg in legs:
         who = "roll" if len(legs) == 1 else f"roll leg {leg.index}"
-        line = (f"{who}: command {leg.t_start_s:.2f}-{leg.t_end_s:.2f} s reaches {leg.reaches_deg:+.1f} deg "
-                f"(bank {phi0:+.1f} deg + the prefiltered command's integral)")
+        if leg.index == 1:
+            how = f"bank {phi0:+.1f} deg + the prefiltered command's integral"
+        else:  # the integral runs from the run's start: say where the previous leg left the bank
+            how = (f"from {legs[leg.index - 2].reaches_deg:+.1f} deg, where leg {leg.index - 1} reaches; bank "
+                   f"{phi0:+.1f} deg + the prefiltered command's integral from 0 s")
+        line = f"{who}: command {leg.t_start_s:.2f}-{leg.t_end_s:.2f} s reaches {leg.reaches_deg:+.1f} deg ({how})"
         if leg.target_deg is not None:
             miss = leg.reaches_deg - leg.target_deg
             line += (f"; target {leg.target_deg:+.1f} deg ({'the bank_capture element' if leg.target_from == 'bank_capture' else 'the scenario'}'s): "
