@@ -79,7 +79,8 @@ def from_dict(data: dict, src: str = "<scenario>") -> Scenario:
         where = f"failures[{i}]"
         _expect(isinstance(f, dict), src, where, "expected a table")
         _check_keys(f, {"surface", "fraction", "t_s"}, {"surface", "fraction", "t_s"}, src, where + ".")
-        _expect(f["surface"] in SURFACES, src, where + ".surface", f"expected one of {', '.join(SURFACES)}")
+        _expect(f["surface"] in SURFACES, src, where + ".surface",
+                f"expected one of {', '.join(SURFACES)}, got {f['surface']!r}")
         frac = _number(f["fraction"], src, where + ".fraction")
         _expect(0.0 <= frac <= 1.0, src, where + ".fraction", f"must be within [0, 1], got {show(frac)}")
         t = _number(f["t_s"], src, where + ".t_s")
