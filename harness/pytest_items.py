@@ -180,7 +180,7 @@ def campaign_record(nodeid: str, c, plant: str, folder: Path, rows) -> dict:
     verdict = {"claim_id": "min_pass_rate", "figure": "campaign", "value": rate, "unit": "-", "op": ">=",
                "threshold": need, "passed": n > 0 and rate >= need, "group": "campaign", "gating": True,
                "description": f"share of the {n} rows that PASS ({n_pass}), against {source}",
-               "note": f"{n - n_pass} rows did not pass" if n else "no rows"}
+               "note": f"{n - n_pass} row{'s' if n - n_pass != 1 else ''} did not pass" if n else "no rows"}
     verdict["verdict"] = "PASS" if verdict["passed"] else "FAIL"
     lines = []
     bad = rows[rows.verdict != "PASS"] if n else rows

@@ -124,8 +124,10 @@ def summary_lines(state) -> tuple[list[str], list[str]]:
     found += [f"{r['nodeid']}: {line}" for r in state.records for line in r.get("findings", [])]  # campaign rows
     n_fail = sum(1 for r in state.records if r["status"] != "completed" or
                  any(c["verdict"] == "FAIL" and c["gating"] for c in r["verdicts"]))
-    kinds = sorted({r["kind"] for r in state.records})
-    tail = [f"vvroll: {len(state.records)} {'/'.join(kinds) or 'run'}s judged, {n_fail} failed, "
+    from collections import Counter
+    kinds = Counter(r["kind"] for r in state.records)
+    judged = ", ".join(f"{n} {k}{'s' if n != 1 else ''}" for k, n in sorted(kinds.items())) or "0 runs"
+    tail = [f"vvroll: {judged} judged, {n_fail} failed, "
             f"{len(found)} finding{'s' if len(found) != 1 else ''} (non-gating FAILs)"]
     if state.records:
         import os
