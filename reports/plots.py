@@ -84,7 +84,7 @@ class Series:
 
     def has(self, name: str) -> bool:
         """Whether ``df`` holds column ``name`` and at least one row."""
-        return (COLUMNS_KEPT and name in self._columns) or (name in self.df and len(self.df) > 0)
+        return name in self.df and len(self.df) > 0  # a column-index lookup: cheap, and never stale for an empty df
 
 
 def make_series(runs: list[dict], by_case: bool, table: str = "df") -> list[Series]:
