@@ -35,8 +35,8 @@ def _campaign(args) -> int:
         if len(target) != 1:
             raise UserError("vvroll campaign list: takes no arguments")
         from harness.cli.printing import listing_lines
-        rows = [(name, f"{cspec.resolve(name).n_cases} runs", cspec.resolve(name).description)
-                for name in cspec.builtin_names()]
+        resolved = [(name, cspec.resolve(name)) for name in cspec.builtin_names()]
+        rows = [(name, f"{c.n_cases} runs", c.description) for name, c in resolved]
         for line in listing_lines(rows):
             print(line)
         return 0
